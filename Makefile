@@ -1,0 +1,29 @@
+# samenav — one command for each thing a user does.
+PY ?= python
+PROFILE ?= smoke
+SEEDS ?=
+
+.PHONY: install test lint bench reproduce-tables world clean
+
+# CPU torch by default; a GPU user installs their CUDA torch first (see README) and pip keeps it.
+install:
+	$(PY) -m pip install "torch==2.13.0" || $(PY) -m pip install "torch>=2.2"
+	$(PY) -m pip install -e ".[dev]"
+
+test:
+	$(PY) -m pytest
+
+lint:
+	$(PY) -m ruff check src tests benchmarks
+
+bench:
+	$(PY) benchmarks/run.py
+
+reproduce-tables:
+	$(PY) -m samenav.tables.reproduce profile=$(PROFILE) $(if $(SEEDS),seeds=[$(SEEDS)],)
+
+world:
+	$(PY) -m samenav.world preset=small
+
+clean:
+	rm -rf outputs multirun .pytest_cache
