@@ -5,9 +5,9 @@ SEEDS ?=
 
 .PHONY: install test lint bench reproduce-tables world clean
 
-# CPU torch by default; a GPU user installs their CUDA torch first (see README) and pip keeps it.
+# A torch that is already installed (e.g. a user's CUDA build) is kept; otherwise the CPU build 2.13.0.
 install:
-	$(PY) -m pip install "torch==2.13.0" || $(PY) -m pip install "torch>=2.2"
+	$(PY) -c "import torch" 2>/dev/null || $(PY) -m pip install "torch==2.13.0"
 	$(PY) -m pip install -e ".[dev]"
 
 test:

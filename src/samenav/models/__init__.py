@@ -1,0 +1,68 @@
+"""The SAME policy: DUET dual-scale graph transformer with State-Adaptive Mixture of Experts.
+
+Public API (see ``docs/architecture.md``):
+
+* ``SAMEPolicy`` (``encode_text`` -> ``encode_panorama`` -> ``navigate``), ``build_policy(name, moe=...)``;
+* MoE parts: ``MoEConfig``, ``Router``, ``MoELinear``, ``MoEFFN``, ``RoutingFeature``, ``balance_loss``;
+* weights: ``load_bert_weights``, ``load_checkpoint`` (DUET / ScaleVLN / SAME / samenav), ``load_policy``,
+  ``export_duet_state_dict``, ``LoadReport``, ``CheckpointShapeError``;
+* ``RoutingStats`` (experts chosen per task x step), ``count_parameters``;
+* the tensor contracts of ``inputs``.
+"""
+
+from .inputs import (
+    NavInputs,
+    NavOutput,
+    PanoramaInputs,
+    PanoramaState,
+    RoutingInfo,
+    TextInputs,
+    TextState,
+    masked_mean,
+)
+from .moe import POSITIONS, ROUTING_TYPES, MoEConfig, MoEFFN, MoELinear, Router, balance_loss
+from .params import ParamCount, count_parameters
+from .policy import SAMEPolicy, build_policy, dynamic_fusion
+from .routing import RoutingFeature
+from .routing_stats import RoutingStats
+from .weights import (
+    CheckpointShapeError,
+    LoadReport,
+    export_duet_state_dict,
+    load_bert_weights,
+    load_checkpoint,
+    load_policy,
+    save_policy,
+)
+
+__all__ = [
+    "POSITIONS",
+    "ROUTING_TYPES",
+    "CheckpointShapeError",
+    "LoadReport",
+    "MoEConfig",
+    "MoEFFN",
+    "MoELinear",
+    "NavInputs",
+    "NavOutput",
+    "PanoramaInputs",
+    "PanoramaState",
+    "ParamCount",
+    "Router",
+    "RoutingFeature",
+    "RoutingInfo",
+    "RoutingStats",
+    "SAMEPolicy",
+    "TextInputs",
+    "TextState",
+    "balance_loss",
+    "build_policy",
+    "count_parameters",
+    "dynamic_fusion",
+    "export_duet_state_dict",
+    "load_bert_weights",
+    "load_checkpoint",
+    "load_policy",
+    "masked_mean",
+    "save_policy",
+]

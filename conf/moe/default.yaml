@@ -1,0 +1,11 @@
+# @package moe
+# SAME's default MoE (paper §3, Tables 3-4): state-adaptive `multi` routing, visual-query experts, 8 experts, top-2.
+# Switch parts from the command line: moe/routing=token  moe/position=ffn  moe.num_experts=16  moe.balance_coef=0.5
+defaults:
+  - routing: multi
+  - position: query
+  - _self_
+
+num_experts: 8
+top_k: 2            # weights renormalised over the chosen k
+balance_coef: 0.8   # lambda of L = L_DAgger + lambda * L_balance (read by the trainer)

@@ -1,0 +1,3 @@
+# @package moe
+# experts = full FFN sub-layers of the visual stream
+position: ffn

@@ -1,0 +1,3 @@
+# @package moe
+# experts Linear(h, h) for the textual W_k and W_v of the cross-attention
+position: kv

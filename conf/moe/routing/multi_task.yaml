@@ -1,0 +1,3 @@
+# @package moe
+# SAME + task embedding
+routing: multi_task

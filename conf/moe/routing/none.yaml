@@ -1,0 +1,3 @@
+# @package moe
+# dense DUET, no experts
+routing: none

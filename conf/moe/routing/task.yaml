@@ -1,0 +1,3 @@
+# @package moe
+# task-wise MoE: router reads Embedding(task id)
+routing: task

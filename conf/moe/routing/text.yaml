@@ -1,0 +1,3 @@
+# @package moe
+# router reads the instruction [CLS]
+routing: text

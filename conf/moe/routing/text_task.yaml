@@ -1,0 +1,3 @@
+# @package moe
+# router reads [CLS] + task embedding
+routing: text_task

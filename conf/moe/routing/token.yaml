@@ -1,0 +1,3 @@
+# @package moe
+# token-wise MoE: every layer routes every token (Shazeer et al.)
+routing: token

@@ -1,0 +1,58 @@
+# Table 5 (tab:continuous): zero-shot transfer of the Table 4 SAME checkpoint to the continuous environment.
+id: continuous
+title: "Table 5: continuous environment (zero-shot)"
+paper_label: tab:continuous
+row_header: "Method"
+experiment: continuous
+notes:
+  - "SAME is the Table 4 checkpoint evaluated zero-shot in the continuous environment through a waypoint predictor (gray in the paper, italic here); its numbers are read from the `main` table's SAME runs."
+  - "The other rows are published numbers, never run."
+groups:
+  - label: "R2R-CE (Val unseen)"
+    split: val_unseen
+    task: r2r_ce
+    metrics: [ne, sr, spl]
+    pending: "the continuous environment and waypoint predictor are not implemented yet, so no run writes val_unseen/r2r_ce/*"
+  - label: "MP3D ObjectNav, continuous (Val)"
+    split: val_unseen
+    task: objnav_ce
+    metrics: [sr, spl]
+    pending: "the continuous environment is not implemented yet, so no run writes val_unseen/objnav_ce/*"
+rows:
+  - id: navid
+    label: "NaVid"
+    paper_only: true
+    paper: [[5.47, 37, 36], [null, null]]
+  - id: scalevln
+    label: "ScaleVLN"
+    paper_only: true
+    paper: [[4.80, 55, 51], [null, null]]
+  - id: etpnav
+    label: "ETPNav"
+    paper_only: true
+    paper: [[4.71, 57, 49], [null, null]]
+  - id: bevbert
+    label: "BEVBert"
+    paper_only: true
+    paper: [[4.57, 59, 50], [null, null]]
+  - id: semexp
+    label: "SemExp"
+    paper_only: true
+    paper: [[null, null, null], [28, 11]]
+  - id: poni
+    label: "PONI"
+    paper_only: true
+    paper: [[null, null, null], [32, 12]]
+  - id: habitat_web
+    label: "Habitat-Web"
+    paper_only: true
+    paper: [[null, null, null], [35, 10]]
+  - id: same
+    label: "SAME (zero-shot)"
+    reuse: main/same
+    reference: true
+    zero_shot: [r2r_ce, objnav_ce]
+    paper: [[5.31, 47, 38], [43, 21]]
+claims:
+  - text: "Zero-shot SAME surpasses Habitat-Web (imitation on ObjectNav demonstrations) on continuous ObjectNav SR and SPL"
+    better: {row: same, than: [habitat_web], keys: [val_unseen/objnav_ce/sr, val_unseen/objnav_ce/spl]}

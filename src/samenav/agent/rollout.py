@@ -1,0 +1,287 @@
+"""Batched navigation rollouts of the DUET/SAME policy: teacher forcing, DAgger sampling, greedy evaluation.
+
+One step: observations -> :class:`PanoramaInputs` -> ``policy.encode_panorama`` -> graph-memory update ->
+:class:`NavInputs` -> ``policy.navigate`` -> an action over the map tokens (0 = stop, else a map node, possibly
+far away: the environment teleports along the shortest path, backtracking included).
+
+DUET behaviours mirrored (``map_nav_src/r2r/agent.py``, ``reverie/agent_obj.py``, ``soon/agent_obj.py``):
+- CE on the fused logits with reduction "sum", divided by the batch size; finished episodes carry no label.
+- Training rollouts stop when the expert says stop (at the goal: DUET's forced stop at the reference end);
+  any rollout ends on the stop action, when no frontier node is left, or at the last allowed step (the action
+  of step ``max_steps - 1`` is replaced by stop).
+- P(stop) is recorded at every visited node (overwritten on revisit); in evaluation the agent finally moves to
+  the visited node with the highest one, and its object prediction is the one made at that node.
+- Object grounding (REVERIE / SOON): CE of ``obj_logits`` against the target object at every step where the
+  agent stands on a goal viewpoint that sees the target, in teacher and sample rollouts alike.
+"""
+
+from __future__ import annotations
+
+import contextlib
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from dataclasses import dataclass, replace
+from types import MappingProxyType
+from typing import TYPE_CHECKING, Literal, Protocol
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import Tensor
+
+from samenav.agent.batching import ObservationBatch, batch_observations, text_inputs
+from samenav.agent.expert import GOAL_SET_TASKS, IGNORE_INDEX, Expert, goal_viewpoints
+from samenav.agent.graph_memory import GraphMemory
+from samenav.models.inputs import (
+    NavInputs,
+    NavOutput,
+    PanoramaInputs,
+    PanoramaState,
+    RoutingInfo,
+    TextInputs,
+    TextState,
+)
+
+if TYPE_CHECKING:
+    from samenav.data.episode import Episode
+    from samenav.sim.env import NavBatchEnv
+    from samenav.sim.graph import NavGraph
+
+Mode = Literal["teacher", "sample", "argmax"]
+MODES: tuple[str, ...] = ("teacher", "sample", "argmax")
+
+# REFERENCE §4 (R2R-CE: §5's high-level budget; ScaleVLN: R2R-style augmentation).
+MAX_STEPS: Mapping[str, Mapping[str, int]] = MappingProxyType(
+    {
+        "train": MappingProxyType(
+            {"r2r": 15, "reverie": 15, "cvdn": 15, "soon": 15, "scalevln": 15, "rxr_en": 20, "objnav": 20,
+             "r2r_ce": 20}
+        ),
+        "eval": MappingProxyType(
+            {"r2r": 15, "reverie": 15, "scalevln": 15, "soon": 20, "r2r_ce": 20, "rxr_en": 30, "cvdn": 30,
+             "objnav": 30}
+        ),
+    }
+)  # fmt: skip
+
+
+class Policy(Protocol):
+    """What a rollout needs from ``models.policy.SAMEPolicy``."""
+
+    def encode_text(self, text: TextInputs) -> TextState: ...
+    def encode_panorama(self, pano: PanoramaInputs) -> PanoramaState: ...
+    def navigate(self, text: TextState, pano: PanoramaState, nav: NavInputs) -> NavOutput: ...
+    def parameters(self) -> Iterator[torch.nn.Parameter]: ...
+
+
+@dataclass
+class RolloutOutput:
+    """Losses (scalars, unweighted) and what the agent did, for metrics, submissions and routing statistics."""
+
+    nav_loss: Tensor  # CE summed over steps and elements / batch size (0 in argmax mode)
+    obj_loss: Tensor  # object-grounding CE, same normalisation (0 without objects or in argmax mode)
+    balance_loss: Tensor  # MoE balance loss averaged over steps
+    trajectories: list[list[list]]  # env.trajectories: [[vp, heading, elevation], ...] per element
+    final_viewpoints: list[str]
+    pred_obj_ids: list[str | None]  # predicted object at the final viewpoint (REVERIE / SOON), else None
+    pred_obj_directions: list[tuple[float, float] | None]  # its absolute (heading, elevation) (SOON)
+    routing: list[dict[str, RoutingInfo]]  # per step, detached
+    routing_active: list[Tensor]  # per step, (B,) bool: elements still navigating at that step
+    task_ids: Tensor  # (B,)
+    num_steps: int
+    num_labels: int  # labelled (element, step) pairs of the navigation loss
+
+
+def max_steps_for(episodes: Sequence[Episode], train: bool) -> np.ndarray:
+    """Per-element step budget (mixed-task batches keep each task's own)."""
+    table = MAX_STEPS["train" if train else "eval"]
+    return np.array([table[e.task] for e in episodes], dtype=np.int64)
+
+
+def _detach(routing: Mapping[str, RoutingInfo]) -> dict[str, RoutingInfo]:
+    return {
+        k: replace(v, probs=v.probs.detach(), topk_idx=v.topk_idx.detach(), topk_weight=v.topk_weight.detach())
+        for k, v in routing.items()
+    }
+
+
+def _object_targets(batch: ObservationBatch, episodes: Sequence[Episode], active: np.ndarray, width: int) -> np.ndarray:
+    """Index of the target object among the current viewpoint's objects where it is a goal viewpoint, else ignore."""
+    targets = np.full(len(episodes), IGNORE_INDEX, dtype=np.int64)
+    for b in np.flatnonzero(active).tolist():
+        ep = episodes[b]
+        if ep.obj_id is None or batch.viewpoints[b] not in ep.goal_vps:
+            continue
+        ids = batch.obj_ids[b]
+        target = str(ep.obj_id)
+        if target in ids and ids.index(target) < width:
+            targets[b] = ids.index(target)
+    return targets
+
+
+def rollout(
+    policy: Policy,
+    env: NavBatchEnv,
+    episodes: Sequence[Episode],
+    *,
+    mode: Mode,
+    max_steps: int | None = None,
+    graphs: Mapping[str, NavGraph] | None = None,
+    teacher: Literal["path", "spl"] | None = None,
+    relocate_on_stop: bool | None = None,
+    pano_hook: Callable[[PanoramaInputs], PanoramaInputs] | None = None,
+    generator: torch.Generator | None = None,
+    distances: Literal["map", "scan"] = "map",
+    goal_set_tasks: frozenset[str] = GOAL_SET_TASKS,
+) -> RolloutOutput:
+    """Run one batch of episodes to the end.
+
+    Args:
+        mode: "teacher" takes the teacher action (CE on it), "sample" samples from softmax(fused logits) with CE
+            against the "spl" expert (DAgger), "argmax" is greedy evaluation without labels (under no_grad).
+        max_steps: step budget for every element; default per task from :data:`MAX_STEPS` (train / eval).
+        graphs: scan -> NavGraph; default ``env.graphs``.
+        teacher: labels "path" (follow the reference path) or "spl" (shortest detour to the goal); default
+            "path" for teacher forcing, "spl" for sampling.
+        relocate_on_stop: end at the visited node with the highest P(stop); default only in argmax mode (DUET does
+            it in every mode, which changes training trajectories but no loss).
+        pano_hook: applied to each step's :class:`PanoramaInputs` before encoding (e.g. feature dropout).
+        generator: RNG of the sampled actions.
+        distances: graph-memory distances, "map" (DUET) or "scan" (see :mod:`samenav.agent.graph_memory`).
+    """
+    if mode not in MODES:
+        raise ValueError(f"unknown rollout mode {mode!r}; valid modes: {', '.join(MODES)}")
+    if not episodes:
+        raise ValueError("rollout needs at least one episode")
+    train = mode != "argmax"
+    teacher = teacher or ("path" if mode == "teacher" else "spl")
+    if teacher not in ("path", "spl"):
+        raise ValueError(f"teacher must be 'path' or 'spl', got {teacher!r}")
+    relocate = (mode == "argmax") if relocate_on_stop is None else relocate_on_stop
+    graphs = env.graphs if graphs is None else graphs
+    device = next(iter(policy.parameters())).device
+    b_size = len(episodes)
+    scan_graphs = [graphs[e.scan] for e in episodes]
+    limits = np.full(b_size, max_steps, dtype=np.int64) if max_steps else max_steps_for(episodes, train)
+    paths = [e.path for e in episodes]
+
+    grad = contextlib.nullcontext() if train else torch.no_grad()
+    with grad:
+        obs = env.reset(episodes)
+        memory = GraphMemory(scan_graphs, distances=distances)
+        expert = Expert(scan_graphs, [goal_viewpoints(e, goal_set_tasks) for e in episodes]) if train else None
+        txt = text_inputs(episodes, device)
+        text = policy.encode_text(txt)
+
+        ended = np.zeros(b_size, dtype=bool)
+        zero = torch.zeros((), device=device)
+        nav_loss, obj_loss, balance = zero, zero, []
+        num_labels = 0
+        routing: list[dict[str, RoutingInfo]] = []
+        routing_active: list[Tensor] = []
+        grounding: list[dict[str, tuple[str, tuple[float, float] | None]]] = [{} for _ in episodes]
+        final_vps = [e.start_vp for e in episodes]
+        step = 0
+        for step in range(int(limits.max())):
+            active = ~ended
+            batch = batch_observations(obs, device)
+            inputs = pano_hook(batch.inputs) if pano_hook is not None else batch.inputs
+            pano = policy.encode_panorama(inputs)
+            memory.update(batch, pano, active)
+            out = policy.navigate(text, pano, memory.nav_inputs(batch, pano))
+            logits = out.fused_logits
+
+            labels = None
+            if expert is not None:
+                labels = expert.follow_path(memory, paths, active) if teacher == "path" else expert.spl(memory, active)
+                target = torch.from_numpy(labels).to(device)
+                nav_loss = nav_loss + F.cross_entropy(logits, target, ignore_index=IGNORE_INDEX, reduction="sum")
+                num_labels += int((labels != IGNORE_INDEX).sum())
+                if out.obj_logits is not None:
+                    obj_t = _object_targets(batch, episodes, active, out.obj_logits.shape[1])
+                    if (obj_t != IGNORE_INDEX).any():
+                        obj_target = torch.from_numpy(obj_t).to(device)
+                        obj_loss = obj_loss + F.cross_entropy(
+                            out.obj_logits, obj_target, ignore_index=IGNORE_INDEX, reduction="sum"
+                        )
+
+            probs = torch.softmax(logits.detach().float(), 1)
+            if mode == "teacher":
+                action = torch.from_numpy(np.maximum(labels, 0)).to(device)  # no label (nothing left): stop
+            elif mode == "sample":
+                action = torch.multinomial(probs, 1, generator=generator).squeeze(1)
+            else:
+                action = probs.argmax(1)
+            packed = [action.float(), probs[:, 0]]
+            if out.obj_logits is not None:
+                packed.append(out.obj_logits.detach().argmax(1).float())
+            decoded = torch.stack(packed).cpu().tolist()  # the step's one device -> host transfer
+            actions = np.array(decoded[0], dtype=np.int64)
+            memory.record_stop(np.asarray(decoded[1]), active)
+            if out.obj_logits is not None:
+                _record_grounding(grounding, batch, memory, active, decoded[2])
+
+            balance.append(out.balance_loss)
+            routing.append(_detach(out.routing))
+            routing_active.append(torch.from_numpy(active.copy()))
+
+            stop = actions == 0
+            if labels is not None:
+                stop |= labels == 0  # forced stop at the goal during training
+            stop |= memory.no_frontier() | (step >= limits - 1)
+            finishing = active & stop
+            moving = active & ~stop
+            moves = [memory.node_vp(b, int(a)) if go else None for b, (a, go) in enumerate(zip(actions, moving))]
+            obs = env.step(moves)
+            ended |= finishing
+            for b in np.flatnonzero(finishing).tolist():
+                final_vps[b] = memory.best_stop_vp(b) if relocate else obs[b].viewpoint
+            if relocate and finishing.any():
+                obs = env.step([final_vps[b] if finishing[b] and final_vps[b] != obs[b].viewpoint else None
+                                for b in range(b_size)])  # fmt: skip
+            if ended.all():
+                break
+
+    pred_ids: list[str | None] = []
+    pred_dirs: list[tuple[float, float] | None] = []
+    for b, vp in enumerate(final_vps):
+        obj, direction = grounding[b].get(vp, (None, None))
+        pred_ids.append(obj)
+        pred_dirs.append(direction)
+    return RolloutOutput(
+        nav_loss=nav_loss / b_size,
+        obj_loss=obj_loss / b_size,
+        balance_loss=torch.stack(balance).mean() if balance else zero,
+        trajectories=env.trajectories,
+        final_viewpoints=final_vps,
+        pred_obj_ids=pred_ids,
+        pred_obj_directions=pred_dirs,
+        routing=routing,
+        routing_active=routing_active,
+        task_ids=txt.task_ids,
+        num_steps=step + 1,
+        num_labels=num_labels,
+    )
+
+
+def _record_grounding(
+    grounding: list[dict[str, tuple[str, tuple[float, float] | None]]],
+    batch: ObservationBatch,
+    memory: GraphMemory,
+    active: np.ndarray,
+    best: list[float],
+) -> None:
+    """Remember, per visited viewpoint, the object the policy grounded there (overwritten on revisit, as DUET)."""
+    current = memory.current_vps
+    for b in np.flatnonzero(active).tolist():
+        ids = batch.obj_ids[b]
+        if not ids:
+            continue
+        j = int(best[b])
+        if j >= len(ids):
+            continue
+        dirs = batch.obj_directions
+        direction = None if dirs is None else (float(dirs[b, j, 0]), float(dirs[b, j, 1]))
+        grounding[b][current[b]] = (ids[j], direction)
+
+
+__all__ = ["MAX_STEPS", "MODES", "Policy", "RolloutOutput", "max_steps_for", "rollout"]

@@ -1,0 +1,336 @@
+"""LightningDataModule for multi-task navigation: episodes per task and split, the step-derived task schedule,
+and the navigation world (graphs, feature stores, environments) that rollouts run in.
+
+Where the environment lives: here, in ``NavResources``, not in the LightningModule. Training and validation
+rollouts need the same graphs and feature files the episodes were validated against, and the evaluation command
+uses the same object without a Trainer. Resources are built in ``setup()``, which Lightning calls in every process
+(after ``ddp_spawn`` spawned them), and the HDF5 stores open their file lazily on first read in the reading
+process, so nothing holding a file handle is ever pickled or forked.
+
+Dataloaders only move lists of ``Episode`` objects (cheap, no I/O), so ``num_workers`` may be anything; the rollouts
+read features in the training process.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import os
+import shutil
+import tempfile
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import lightning as L
+import numpy as np
+from torch.utils.data import DataLoader
+
+from samenav.data.episode import SPLITS, TASKS, Episode
+from samenav.data.layout import DataLayout
+from samenav.data.sampler import MultiTaskBatches, StepSampler, collate_episodes
+
+log = logging.getLogger(__name__)
+
+EVAL_ONLY_TASKS = frozenset({"r2r_ce"})  # needs the continuous environment
+TRAIN_ONLY_TASKS = frozenset({"scalevln"})  # augmentation data has no validation splits
+OBJECT_TASKS = frozenset({"reverie", "soon"})
+
+
+class NavResources:
+    """The world the agent acts in: ``Connectivity``, view/object feature stores and the batched env."""
+
+    def __init__(self, layout: DataLayout, *, angle_feat_size: int = 4, cache_size: int = 4096) -> None:
+        self.layout = layout
+        self.angle_feat_size = angle_feat_size
+        self.cache_size = cache_size
+        self._graphs: Any = None
+        self._views: Any = None
+        self._objects: dict[str, Any] = {}
+        self._env: Any = None
+
+    @property
+    def graphs(self) -> Any:
+        if self._graphs is None:
+            from samenav.sim.graph import Connectivity
+
+            self._graphs = Connectivity.load(self.layout.connectivity)
+        return self._graphs
+
+    @property
+    def views(self) -> Any:
+        if self._views is None:
+            from samenav.sim.features import FeatureStore
+
+            self._views = FeatureStore(self.layout.path("view_features"), cache_size=self.cache_size)
+        return self._views
+
+    def objects(self) -> dict[str, Any]:
+        """Object stores of the grounding tasks (REVERIE, SOON) whose feature file exists, keyed by task."""
+        if not self._objects:
+            from samenav.sim.features import ObjectStore
+
+            for task in sorted(OBJECT_TASKS):
+                path = self.layout.object_features(task)
+                if path is not None and path.is_file():
+                    self._objects[task] = ObjectStore(path, cache_size=self.cache_size)
+        return self._objects
+
+    def env(self, task: str | None = None) -> Any:
+        """The ``NavBatchEnv`` (one for all tasks: it picks the object store by episode task)."""
+        if self._env is None:
+            from samenav.sim.env import NavBatchEnv
+
+            self._env = NavBatchEnv(self.graphs, self.views, objects=self.objects(), angle_feat_size=self.angle_feat_size)
+        return self._env
+
+    def __getstate__(self) -> dict[str, Any]:
+        # spawned processes rebuild graphs and envs themselves (stores reopen their files lazily anyway)
+        return {**self.__dict__, "_graphs": None, "_views": None, "_objects": {}, "_env": None}
+
+
+def blind_episode(ep: Episode, cls_id: int, sep_id: int) -> Episode:
+    """The language-blind control: the instruction becomes ``[CLS] [SEP]``."""
+    return dataclasses.replace(ep, instruction="", instr_encoding=(cls_id, sep_id))
+
+
+def subsample(episodes: Sequence[Episode], n: int | None, seed: int) -> list[Episode]:
+    """A seeded subset of ``n`` episodes (all of them when ``n`` is None or larger), kept in file order."""
+    if n is None or n >= len(episodes):
+        return list(episodes)
+    keep = np.sort(np.random.default_rng([seed, 7]).choice(len(episodes), size=n, replace=False))
+    return [episodes[i] for i in keep]
+
+
+def ensure_world(root: Path, preset: str, seed: int) -> Path:
+    """Generate the procedural world into ``root`` unless it is already there.
+
+    Generation goes to a sibling temporary folder that is renamed into place, so concurrent launches (several
+    ranks, a sweep) never see or produce a half-written world; the loser of a race discards its copy.
+    """
+    if (root / DataLayout(root).connectivity_dir).is_dir():
+        return root
+    from samenav.world import generate
+
+    root.parent.mkdir(parents=True, exist_ok=True)
+    log.info("generating the %s world (seed %d) into %s", preset, seed, root)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{root.name}.", dir=root.parent))
+    try:
+        out = Path(generate(preset, tmp, seed=seed))
+        if out.resolve() != tmp.resolve():
+            raise RuntimeError(f"samenav.world.generate wrote to {out}, expected {tmp}")
+        try:
+            os.rename(tmp, root)
+        except OSError:
+            if not (root / DataLayout(root).connectivity_dir).is_dir():
+                raise
+    finally:
+        if tmp.exists():
+            shutil.rmtree(tmp, ignore_errors=True)
+    return root
+
+
+class NavDataModule(L.LightningDataModule):
+    """Episodes per task and split, the multi-task training schedule and validation loaders.
+
+    Args:
+        root: a DUET-style data root (``DataLayout``). When ``generate`` is true and the folder does not hold a
+            world yet, the procedural world ``world_preset`` / ``world_seed`` is generated there.
+        train_tasks: task -> sampling ratio (0 drops a task).
+        val_tasks: tasks validated during training and evaluated at the end.
+        val_splits: splits validated during training (``val_seen``, ``val_unseen``).
+        eval_splits: splits of the final evaluation (``test`` adds submission files).
+        batch_size: per-rank training batch; the global batch is ``batch_size * world_size``.
+        val_batch_size: per-rank evaluation batch.
+        val_max_episodes: cap per task and split for validation during training (None = all); the final
+            evaluation always uses every episode.
+        batching: ``sequential`` (one task per batch) or ``mix`` (tasks mixed inside a batch).
+        blind: replace every instruction by ``[CLS] [SEP]``.
+        seed: the run's seed; the training schedule is a function of (seed, step, rank).
+    """
+
+    def __init__(
+        self,
+        root: str | Path,
+        train_tasks: Mapping[str, float],
+        val_tasks: Sequence[str],
+        *,
+        val_splits: Sequence[str] = ("val_seen", "val_unseen"),
+        eval_splits: Sequence[str] = ("val_seen", "val_unseen", "test"),
+        batch_size: int = 16,
+        val_batch_size: int = 32,
+        val_max_episodes: int | None = None,
+        num_workers: int = 0,
+        batching: str = "sequential",
+        blind: bool = False,
+        seed: int = 0,
+        generate: bool = False,
+        world_preset: str = "tiny",
+        world_seed: int = 0,
+        angle_feat_size: int = 4,
+        feature_cache_size: int = 4096,
+        layout: Mapping[str, str] | None = None,
+    ) -> None:
+        super().__init__()
+        self.root = Path(root).expanduser()
+        self.train_tasks = {str(k): float(v) for k, v in dict(train_tasks).items()}
+        self.val_tasks = list(val_tasks)
+        self.val_splits, self.eval_splits = list(val_splits), list(eval_splits)
+        self.batch_size, self.val_batch_size = int(batch_size), int(val_batch_size)
+        self.val_max_episodes = val_max_episodes
+        self.num_workers = int(num_workers)
+        self.batching, self.blind, self.seed = batching, bool(blind), int(seed)
+        self.generate, self.world_preset, self.world_seed = bool(generate), world_preset, int(world_seed)
+        self.layout = DataLayout(self.root, **dict(layout or {}))
+        self.resources = NavResources(self.layout, angle_feat_size=angle_feat_size, cache_size=feature_cache_size)
+        self.validate_config()
+        self.train_episodes: dict[str, list[Episode]] = {}
+        self.val_sets: list[tuple[str, str, list[Episode]]] = []
+        self._train_set: MultiTaskBatches | None = None
+        self._cache: dict[tuple[str, str], list[Episode]] = {}
+
+    # -- configuration ---------------------------------------------------------------------------------------
+    def validate_config(self) -> None:
+        """Fail before anything is written: unknown tasks or splits, tasks in the wrong role, bad batching."""
+        from samenav.train.errors import ConfigError
+
+        valid = ", ".join(TASKS)
+        for task in [*self.train_tasks, *self.val_tasks]:
+            if task not in TASKS:
+                raise ConfigError(f"unknown task {task!r}; valid tasks: {valid}")
+        for task in self.train_tasks:
+            if task in EVAL_ONLY_TASKS and self.train_tasks[task] > 0:
+                raise ConfigError(f"task {task!r} is evaluation-only (continuous environment); remove it from "
+                                  "data.train_tasks")
+        for task in self.val_tasks:
+            if task in TRAIN_ONLY_TASKS:
+                raise ConfigError(f"task {task!r} has no validation splits; remove it from data.val_tasks")
+        if any(v < 0 for v in self.train_tasks.values()) or not any(v > 0 for v in self.train_tasks.values()):
+            raise ConfigError(f"data.train_tasks needs non-negative ratios with at least one > 0: {self.train_tasks}")
+        for split in [*self.val_splits, *self.eval_splits]:
+            if split not in SPLITS or split == "train":
+                raise ConfigError(f"unknown evaluation split {split!r}; valid: val_seen, val_unseen, test")
+        if self.batching not in ("sequential", "mix"):
+            raise ConfigError(f"data.batching must be 'sequential' or 'mix', got {self.batching!r}")
+        if self.batch_size < 1 or self.val_batch_size < 1:
+            raise ConfigError("data.batch_size and data.val_batch_size must be >= 1")
+
+    @property
+    def eval_tasks(self) -> list[str]:
+        """Validation tasks that can run in the discrete environment (R2R-CE needs the continuous one)."""
+        tasks = []
+        for task in self.val_tasks:
+            if task in EVAL_ONLY_TASKS and not _has_continuous_env():
+                log.warning("skipping %s: no continuous environment (samenav.sim.continuous) is available", task)
+                continue
+            tasks.append(task)
+        return tasks
+
+    # -- data ------------------------------------------------------------------------------------------------
+    def prepare_data(self) -> None:
+        self.ensure_data()
+
+    def ensure_data(self) -> Path:
+        """Generate the embedded world if asked to; otherwise insist that ``root`` exists."""
+        from samenav.train.errors import DataNotFoundError
+
+        if self.generate:
+            return ensure_world(self.root, self.world_preset, self.world_seed)
+        if not self.root.is_dir():
+            raise DataNotFoundError(f"data root {self.root} does not exist (set data.root=... to a DUET-style data "
+                                    "folder, or leave it unset to use the generated world)")
+        if not self.layout.connectivity.is_dir():
+            raise DataNotFoundError(f"data root {self.root} has no connectivity folder {self.layout.connectivity}")
+        return self.root
+
+    def episodes(self, task: str, split: str, *, required: bool = True) -> list[Episode]:
+        """Episodes of one task and split (cached; blinded if ``blind``). Missing optional splits give []."""
+        from samenav.data.readers import read_episodes
+        from samenav.train.errors import DataNotFoundError
+
+        key = (task, split)
+        if key not in self._cache:
+            path = self.layout.annotations(task, split)
+            if not path.exists():
+                if required:
+                    raise DataNotFoundError(f"{task} {split}: annotation file {path} not found")
+                log.warning("%s %s: %s not found, skipped", task, split, path)
+                self._cache[key] = []
+                return []
+            eps = read_episodes(task, split, self.layout, graphs=self.resources.graphs)
+            if self.blind:
+                from samenav.data.tokenizer import default_tokenizer
+
+                tok = default_tokenizer()
+                eps = [blind_episode(ep, tok.cls_id, tok.sep_id) for ep in eps]
+            self._cache[key] = list(eps)
+        return self._cache[key]
+
+    def setup(self, stage: str | None = None) -> None:
+        self.ensure_data()
+        if stage in (None, "fit") and not self.train_episodes:
+            self.train_episodes = {t: self.episodes(t, "train") for t, r in self.train_tasks.items() if r > 0}
+        if stage in (None, "fit", "validate") and not self.val_sets:
+            self.val_sets = [
+                (split, task, subsample(self.episodes(task, split), self.val_max_episodes, self.seed))
+                for split in self.val_splits
+                for task in self.eval_tasks
+            ]
+
+    # -- loaders ---------------------------------------------------------------------------------------------
+    def _rank_world(self) -> tuple[int, int]:
+        trainer = self._trainer
+        return (trainer.global_rank, trainer.world_size) if trainer is not None else (0, 1)
+
+    def train_dataset(self, rank: int = 0, world_size: int = 1) -> MultiTaskBatches:
+        return MultiTaskBatches(
+            self.train_episodes,
+            {t: r for t, r in self.train_tasks.items() if r > 0},
+            batch_size=self.batch_size,
+            seed=self.seed,
+            batching=self.batching,  # type: ignore[arg-type]
+            rank=rank,
+            world_size=world_size,
+        )
+
+    def train_dataloader(self) -> DataLoader:
+        rank, world = self._rank_world()
+        self._train_set = self.train_dataset(rank, world)
+        start = self._trainer.global_step if self._trainer is not None else 0  # restored before this is called
+        return DataLoader(
+            self._train_set,
+            batch_size=None,
+            sampler=StepSampler(start),
+            num_workers=self.num_workers,
+            collate_fn=collate_episodes,
+            persistent_workers=False,
+        )
+
+    def task_at(self, step: int) -> str:
+        return self._train_set.task_at(step) if self._train_set is not None else "?"
+
+    def val_dataloader(self) -> list[DataLoader]:
+        rank, world = self._rank_world()
+        return [
+            DataLoader(
+                eps[rank::world],  # type: ignore[arg-type]
+                batch_size=self.val_batch_size,
+                shuffle=False,
+                num_workers=0,
+                collate_fn=collate_episodes,
+            )
+            for _, _, eps in self.val_sets
+        ]
+
+    @property
+    def val_keys(self) -> list[tuple[str, str]]:
+        return [(split, task) for split, task, _ in self.val_sets]
+
+
+def _has_continuous_env() -> bool:
+    import importlib.util
+
+    return importlib.util.find_spec("samenav.sim.continuous") is not None
+
+
+__all__ = ["NavDataModule", "NavResources", "blind_episode", "ensure_world", "subsample"]

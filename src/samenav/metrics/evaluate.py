@@ -1,0 +1,325 @@
+"""Score predictions in the submission format against episodes, per task, as the reference evaluations do.
+
+Per task (keys of the returned dict; rates in percent, lengths and errors in metres):
+
+- ``r2r``, ``rxr_en``: tl, ne, sr, osr, spl, ndtw, sdtw, cls (goal = reference end).
+- ``reverie``: tl, sr, osr, spl, rgs, rgspl (goal = any viewpoint that sees the object; RGS = object id match).
+- ``soon``: tl, ne, sr, osr, spl, gp, det_sr, det_spl (goal = the bbox viewpoint the agent ends at, else the
+  reference end; the oracle position is the one nearest the reference end, as in the original evaluation).
+- ``cvdn``: tl, sr, osr, spl, gp (goal = ``end_panos``; NDH's success is stopping at one of them).
+- ``objnav``: tl, ne, sr, osr, spl, ndtw, sdtw, cls (goal = nearest goal viewpoint; nDTW/CLS against the demo path).
+
+plus ``num_episodes`` and ``missing``. SPL's L is the reference path length for r2r / rxr_en / reverie / objnav
+(DUET) and d(start, goal) for soon / cvdn (their evaluations); ``spl_length`` forces one convention everywhere
+("shortest" is the official R2R definition).
+
+A missing prediction is scored as a failure: the agent is taken to have stayed at the start (tl 0, ne = d(start,
+goal), gp 0) and every rate (sr, osr, spl, ndtw, sdtw, cls, rgs, rgspl, det_sr, det_spl) is 0; ``missing`` counts
+them. Unknown or duplicated instr_ids, trajectories that leave the graph or jump between non-adjacent viewpoints
+are errors (``SubmissionError``) naming the prediction.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import numpy as np
+
+from samenav.data.episode import Episode
+from samenav.metrics import navigation as nav
+from samenav.sim.env import TrajectoryError, validate_trajectory
+from samenav.sim.graph import NavGraph
+
+__all__ = [
+    "METRIC_KEYS",
+    "RATE_KEYS",
+    "Prediction",
+    "SubmissionError",
+    "aggregate",
+    "evaluate",
+    "parse_predictions",
+    "score_episode",
+    "score_predictions",
+]  # fmt: skip
+
+SplLength = Literal["reference", "shortest"]
+
+METRIC_KEYS: Mapping[str, tuple[str, ...]] = {
+    "r2r": ("tl", "ne", "sr", "osr", "spl", "ndtw", "sdtw", "cls"),
+    "rxr_en": ("tl", "ne", "sr", "osr", "spl", "ndtw", "sdtw", "cls"),
+    "reverie": ("tl", "sr", "osr", "spl", "rgs", "rgspl"),
+    "soon": ("tl", "ne", "sr", "osr", "spl", "gp", "det_sr", "det_spl"),
+    "cvdn": ("tl", "sr", "osr", "spl", "gp"),
+    "objnav": ("tl", "ne", "sr", "osr", "spl", "ndtw", "sdtw", "cls"),
+}
+RATE_KEYS = frozenset({"sr", "osr", "spl", "ndtw", "sdtw", "cls", "rgs", "rgspl", "det_sr", "det_spl"})
+DEFAULT_SPL_LENGTH: Mapping[str, SplLength] = {
+    "r2r": "reference", "rxr_en": "reference", "reverie": "reference", "objnav": "reference",
+    "soon": "shortest", "cvdn": "shortest",
+}  # fmt: skip
+
+
+class SubmissionError(ValueError):
+    """Predictions that cannot be scored; the message names the prediction and the field.
+
+    (Episodes that cannot be scored, e.g. a test split without reference paths, raise a plain ValueError.)
+    """
+
+
+@dataclass(frozen=True)
+class Prediction:
+    """One parsed submission entry."""
+
+    instr_id: str
+    trajectory: Sequence[Any]  # [[vp, heading, elevation], ...] (or bare vps / DUET path segments)
+    pred_obj_id: str | None = None  # REVERIE ``predObjId``
+    direction: tuple[float, float] | None = None  # SOON predicted object direction, normalised units
+
+
+def _scalar(value: Any) -> float:
+    """SOON files hold ``obj_heading`` as a one-element list."""
+    if isinstance(value, list | tuple):
+        if len(value) != 1:
+            raise ValueError(f"expected one number, got {len(value)}")
+        value = value[0]
+    return float(value)
+
+
+def _parse_one(k: int, item: Any) -> Prediction:
+    if not isinstance(item, Mapping):
+        raise SubmissionError(f"prediction {k}: expected an object with 'instr_id' and 'trajectory'")
+    for key in ("instr_id", "trajectory"):
+        if key not in item:
+            raise SubmissionError(f"prediction {k}: missing field '{key}'")
+    instr_id = str(item["instr_id"])
+    traj, holder = item["trajectory"], item
+    # SOON: {"path": [...], "obj_heading": [h], "obj_elevation": [e]} (DUET), or a list holding one such dict (SAME)
+    if isinstance(traj, list) and len(traj) == 1 and isinstance(traj[0], Mapping):
+        traj = traj[0]
+    if isinstance(traj, Mapping):
+        if "path" not in traj:
+            raise SubmissionError(f"prediction {k} ({instr_id}): field 'trajectory' has no 'path'")
+        traj, holder = traj["path"], traj
+    if not isinstance(traj, list):
+        raise SubmissionError(f"prediction {k} ({instr_id}): field 'trajectory' must be a list")
+    direction = None
+    try:
+        if holder.get("obj_heading") is not None and holder.get("obj_elevation") is not None:
+            direction = (_scalar(holder["obj_heading"]), _scalar(holder["obj_elevation"]))
+        elif item.get("pred_obj_direction") is not None:
+            h, e = item["pred_obj_direction"]
+            direction = (float(h), float(e))
+    except (TypeError, ValueError) as err:
+        raise SubmissionError(f"prediction {k} ({instr_id}): bad predicted object direction ({err})") from None
+    obj = item.get("predObjId", item.get("pred_objid"))
+    return Prediction(instr_id, traj, None if obj is None else str(obj), direction)
+
+
+def parse_predictions(predictions: Iterable[Any], episodes: Sequence[Episode]) -> dict[str, Prediction]:
+    """instr_id -> Prediction, in file order; unknown or duplicated ids are errors."""
+    known = {ep.instr_id for ep in episodes}
+    seen: dict[str, int] = {}
+    out: dict[str, Prediction] = {}
+    for k, item in enumerate(predictions):
+        pred = _parse_one(k, item)
+        if pred.instr_id in seen:
+            raise SubmissionError(
+                f"prediction {k}: duplicated instr_id {pred.instr_id!r} (also prediction {seen[pred.instr_id]})"
+            )
+        if pred.instr_id not in known:
+            raise SubmissionError(
+                f"prediction {k}: unknown instr_id {pred.instr_id!r} (not one of the {len(known)} episodes scored)"
+            )
+        seen[pred.instr_id] = k
+        out[pred.instr_id] = pred
+    return out
+
+
+# --- per-episode scores -------------------------------------------------------------------------------------------
+
+
+def _reference(ep: Episode) -> list[str]:
+    if not ep.path:
+        raise ValueError(f"episode {ep.instr_id}: no reference path to score against (a test split?)")
+    return list(ep.path)
+
+
+def _length(graph: NavGraph, ep: Episode, goals: Sequence[str], mode: SplLength) -> float:
+    if mode == "shortest":
+        return nav.distance_to_goal(graph, ep.start_vp, goals)
+    return nav.path_length(graph, _reference(ep))
+
+
+def _nav_task(graph: NavGraph, ep: Episode, path: list[str], goals: list[str], mode: SplLength, dtw: bool) -> dict:
+    tl, ne = nav.trajectory_length(graph, path), nav.navigation_error(graph, path, goals)
+    sr = ne < nav.ERROR_MARGIN
+    scores = {
+        "tl": tl,
+        "ne": ne,
+        "sr": float(sr),
+        "osr": float(nav.oracle_success(graph, path, goals)),
+        "spl": nav.spl(sr, tl, _length(graph, ep, goals, mode)),
+    }
+    if dtw:
+        ref = _reference(ep)
+        scores["ndtw"] = nav.ndtw(graph, path, ref)
+        scores["sdtw"] = nav.sdtw(graph, path, ref, succeeded=sr)
+        scores["cls"] = nav.cls(graph, path, ref)
+    return scores
+
+
+def _goal_vps(ep: Episode, key: str | None = None) -> list[str]:
+    goals = list(ep.goal_vps) or list((ep.extra or {}).get(key, ()) if key else ())
+    if not goals:
+        raise ValueError(f"episode {ep.instr_id}: no goal viewpoints")
+    return goals
+
+
+def _soon_bboxes(ep: Episode) -> dict[str, Mapping[str, Any]]:
+    boxes = (ep.extra or {}).get("bboxes")
+    if boxes is None:
+        raise ValueError(f"episode {ep.instr_id}: SOON episode without 'bboxes' in extra")
+    if isinstance(boxes, Mapping):
+        return dict(boxes)
+    return {str(b["image_id"]): b for b in boxes}
+
+
+def score_episode(
+    task: str,
+    ep: Episode,
+    path: list[str],
+    graph: NavGraph,
+    *,
+    pred_obj_id: str | None = None,
+    direction: tuple[float, float] | None = None,
+    spl_length: SplLength | None = None,
+    soon_wrap_heading: bool = True,
+) -> dict[str, float]:
+    """Per-episode scores (rates as 0/1, not percent) of an already validated viewpoint path."""
+    mode = spl_length or DEFAULT_SPL_LENGTH[task]
+    if task in ("r2r", "rxr_en"):
+        return _nav_task(graph, ep, path, [_reference(ep)[-1]], mode, dtw=True)
+    if task == "objnav":
+        goals = _goal_vps(ep) + list(ep.path[-1:])  # the demo's end counts as a goal too (SAME)
+        return _nav_task(graph, ep, path, goals, mode, dtw=bool(ep.path))
+    tl = nav.trajectory_length(graph, path)
+    if task == "reverie":
+        goals = _goal_vps(ep)
+        length = _length(graph, ep, goals, mode)
+        sr = nav.goal_reached(path, goals)
+        rgs = pred_obj_id is not None and ep.obj_id is not None and pred_obj_id == str(ep.obj_id)
+        return {
+            "tl": tl,
+            "sr": float(sr),
+            "osr": float(nav.goal_visited(path, goals)),
+            "spl": nav.spl(sr, tl, length),
+            "rgs": float(rgs),
+            "rgspl": nav.spl(rgs, tl, length),
+        }
+    if task == "cvdn":
+        goals = _goal_vps(ep, "end_panos")
+        sr = nav.goal_reached(path, goals)
+        return {
+            "tl": tl,
+            "sr": float(sr),
+            "osr": float(nav.goal_visited(path, goals)),
+            "spl": nav.spl(sr, tl, _length(graph, ep, goals, mode)),
+            "gp": nav.goal_progress(graph, path, goals),
+        }
+    if task == "soon":
+        ref, bboxes, final = _reference(ep), _soon_bboxes(ep), path[-1]
+        dist, idx = graph.dist, graph.index
+        nearest = min(path, key=lambda vp: dist[idx[vp], idx[ref[-1]]])  # first nearest to the reference end
+        goal = final if final in bboxes else ref[-1]
+        ne = nav.distance_to_goal(graph, final, goal)
+        sr = ne < nav.ERROR_MARGIN
+        length = nav.distance_to_goal(graph, ep.start_vp, goal) if mode == "shortest" else nav.path_length(graph, ref)
+        det = (
+            final in bboxes
+            and direction is not None
+            and nav.detection_success(*direction, bboxes[final]["target"], wrap_heading=soon_wrap_heading)
+        )
+        return {
+            "tl": tl,
+            "ne": ne,
+            "sr": float(sr),
+            "osr": float(nav.distance_to_goal(graph, nearest, goal) < nav.ERROR_MARGIN),
+            "spl": nav.spl(sr, tl, length),
+            "gp": nav.distance_to_goal(graph, ep.start_vp, goal) - ne,
+            "det_sr": float(det),
+            "det_spl": nav.spl(det, tl, length),
+        }
+    raise ValueError(f"no metrics for task {task!r}; scored tasks: {', '.join(METRIC_KEYS)}")
+
+
+def score_predictions(
+    task: str,
+    episodes: Sequence[Episode],
+    predictions: Iterable[Any],
+    graphs: Mapping[str, NavGraph],
+    *,
+    spl_length: SplLength | None = None,
+    soon_wrap_heading: bool = True,
+) -> list[dict[str, Any]]:
+    """One row per episode (predictions in file order, then missing episodes): instr_id, missing, the scores."""
+    if task not in METRIC_KEYS:
+        raise ValueError(f"no metrics for task {task!r}; scored tasks: {', '.join(METRIC_KEYS)}")
+    if spl_length not in (None, "reference", "shortest"):
+        raise ValueError(f"spl_length must be 'reference' or 'shortest', got {spl_length!r}")
+    by_id: dict[str, Episode] = {}
+    for ep in episodes:
+        if ep.instr_id in by_id:
+            raise ValueError(f"duplicated episode instr_id {ep.instr_id!r} in the annotations")
+        by_id[ep.instr_id] = ep
+    preds = parse_predictions(predictions, episodes)
+    rows = []
+    order = list(preds) + [i for i in by_id if i not in preds]
+    for instr_id in order:
+        ep, pred = by_id[instr_id], preds.get(instr_id)
+        graph = graphs[ep.scan]
+        if pred is None:
+            path = [ep.start_vp]
+        else:
+            try:
+                path = validate_trajectory(graph, pred.trajectory, start=ep.start_vp)
+            except TrajectoryError as err:
+                raise SubmissionError(f"prediction {instr_id}: {err}") from None
+        scores = score_episode(
+            task, ep, path, graph,
+            pred_obj_id=pred.pred_obj_id if pred else None, direction=pred.direction if pred else None,
+            spl_length=spl_length, soon_wrap_heading=soon_wrap_heading,
+        )  # fmt: skip
+        if pred is None:
+            scores.update({k: 0.0 for k in scores if k in RATE_KEYS})
+        rows.append({"instr_id": instr_id, "missing": pred is None, **scores})
+    return rows
+
+
+def aggregate(task: str, rows: Sequence[Mapping[str, Any]]) -> dict[str, float]:
+    """Means over episodes, rates x 100, plus num_episodes and missing."""
+    out: dict[str, float] = {}
+    for key in METRIC_KEYS[task]:
+        values = np.asarray([row[key] for row in rows], dtype=np.float64)
+        mean = float(np.mean(values)) if len(values) else 0.0
+        out[key] = mean * 100 if key in RATE_KEYS else mean
+    out["num_episodes"] = len(rows)
+    out["missing"] = sum(bool(row["missing"]) for row in rows)
+    return out
+
+
+def evaluate(
+    task: str,
+    episodes: Sequence[Episode],
+    predictions: Iterable[Any],
+    graphs: Mapping[str, NavGraph],
+    *,
+    spl_length: SplLength | None = None,
+    soon_wrap_heading: bool = True,
+) -> dict[str, float]:
+    """Metrics of a whole submission for one task and split (see the module docstring for keys and conventions)."""
+    rows = score_predictions(
+        task, episodes, predictions, graphs, spl_length=spl_length, soon_wrap_heading=soon_wrap_heading
+    )
+    return aggregate(task, rows)

@@ -1,0 +1,215 @@
+"""Transformer blocks of the DUET backbone, with a pluggable MoE position in the cross-modal layers.
+
+* ``TextLayer``: a BERT layer (post-LN self-attention + GELU FFN), so BERT / MiniLM weights load unchanged.
+* ``PanoLayer``: the panorama encoder's pre-LN layer (DUET builds it from a DETR-style encoder, pre-norm).
+* ``CrossModalLayer``: visual tokens attend to the text (which is not updated), then to each other (optionally
+  with an additive graph bias: the global branch's graph-aware self-attention), then an FFN.
+
+Masks are bool, ``True`` = real token. Attention runs through ``scaled_dot_product_attention``.
+"""
+
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+from torch import Tensor, nn
+
+from .inputs import RoutingInfo
+from .moe import MoEConfig, MoEFFN, MoELinear, Router
+
+
+def key_mask(mask: Tensor) -> Tensor:
+    """(B, S) bool -> (B, 1, 1, S), broadcast over heads and queries."""
+    return mask[:, None, None, :]
+
+
+def biased_key_mask(mask: Tensor, bias: Tensor) -> Tensor:
+    """Additive float mask: ``bias`` (B, L, S) on real keys, ``-inf`` on padding -> (B, 1, L, S)."""
+    return bias.unsqueeze(1).masked_fill(~key_mask(mask), float("-inf"))
+
+
+def project(module: nn.Module, x: Tensor, route: RoutingInfo | None) -> Tensor:
+    """Apply a projection that may be an MoE (then it needs the routing decision)."""
+    if isinstance(module, MoELinear):
+        if route is None:
+            raise RuntimeError("an MoE projection needs a routing decision")
+        return module(x, route)
+    return module(x)
+
+
+class MultiHeadAttention(nn.Module):
+    """``W_o softmax(q k^T / sqrt(d) + mask) v`` with ``q = W_q x``, ``k = W_k c``, ``v = W_v c``."""
+
+    def __init__(
+        self,
+        hidden_size: int,
+        num_heads: int,
+        attn_dropout: float,
+        query: nn.Module | None = None,
+        key: nn.Module | None = None,
+        value: nn.Module | None = None,
+    ) -> None:
+        super().__init__()
+        if hidden_size % num_heads:
+            raise ValueError(f"hidden size {hidden_size} is not a multiple of the number of heads {num_heads}")
+        self.num_heads, self.attn_dropout = num_heads, attn_dropout
+        self.query = query if query is not None else nn.Linear(hidden_size, hidden_size)
+        self.key = key if key is not None else nn.Linear(hidden_size, hidden_size)
+        self.value = value if value is not None else nn.Linear(hidden_size, hidden_size)
+        self.out = nn.Linear(hidden_size, hidden_size)
+
+    def _heads(self, x: Tensor) -> Tensor:
+        b, n, h = x.shape
+        return x.view(b, n, self.num_heads, h // self.num_heads).transpose(1, 2)
+
+    def forward(self, x: Tensor, context: Tensor, attn_mask: Tensor, route: RoutingInfo | None = None) -> Tensor:
+        q = self._heads(project(self.query, x, route))
+        k = self._heads(project(self.key, context, route))
+        v = self._heads(project(self.value, context, route))
+        dropout = self.attn_dropout if self.training else 0.0
+        y = F.scaled_dot_product_attention(q, k, v, attn_mask=attn_mask, dropout_p=dropout)
+        return self.out(y.transpose(1, 2).reshape(x.shape))
+
+
+class AttentionBlock(nn.Module):
+    """BERT's post-LN attention sub-layer: ``LN(x + Dropout(MHA(x, context)))``."""
+
+    def __init__(self, attn: MultiHeadAttention, hidden_size: int, dropout: float, eps: float) -> None:
+        super().__init__()
+        self.attn = attn
+        self.dropout = nn.Dropout(dropout)
+        self.norm = nn.LayerNorm(hidden_size, eps=eps)
+
+    def forward(self, x: Tensor, context: Tensor, attn_mask: Tensor, route: RoutingInfo | None = None) -> Tensor:
+        return self.norm(x + self.dropout(self.attn(x, context, attn_mask, route)))
+
+
+class FeedForward(nn.Module):
+    """BERT's post-LN FFN sub-layer: ``LN(x + Dropout(W2 GELU(W1 x)))``."""
+
+    def __init__(self, hidden_size: int, ffn_size: int, dropout: float, eps: float) -> None:
+        super().__init__()
+        self.fc1 = nn.Linear(hidden_size, ffn_size)
+        self.fc2 = nn.Linear(ffn_size, hidden_size)
+        self.dropout = nn.Dropout(dropout)
+        self.norm = nn.LayerNorm(hidden_size, eps=eps)
+
+    def forward(self, x: Tensor) -> Tensor:
+        return self.norm(x + self.dropout(self.fc2(F.gelu(self.fc1(x)))))
+
+
+class TextLayer(nn.Module):
+    """One BERT encoder layer."""
+
+    def __init__(self, hidden_size: int, num_heads: int, ffn_size: int, dropout: float, attn_dropout: float,
+                 eps: float) -> None:
+        super().__init__()
+        self.self_attn = AttentionBlock(MultiHeadAttention(hidden_size, num_heads, attn_dropout), hidden_size,
+                                        dropout, eps)
+        self.ffn = FeedForward(hidden_size, ffn_size, dropout, eps)
+
+    def forward(self, x: Tensor, mask: Tensor) -> Tensor:
+        return self.ffn(self.self_attn(x, x, key_mask(mask)))
+
+
+class PanoLayer(nn.Module):
+    """Pre-LN self-attention layer of the panorama encoder (DUET's ``normalize_before=True``)."""
+
+    def __init__(self, hidden_size: int, num_heads: int, ffn_size: int, dropout: float, attn_dropout: float,
+                 eps: float = 1e-5) -> None:
+        super().__init__()
+        self.norm1 = nn.LayerNorm(hidden_size, eps=eps)
+        self.attn = MultiHeadAttention(hidden_size, num_heads, attn_dropout)
+        self.norm2 = nn.LayerNorm(hidden_size, eps=eps)
+        self.fc1 = nn.Linear(hidden_size, ffn_size)
+        self.fc2 = nn.Linear(ffn_size, hidden_size)
+        self.dropout = nn.Dropout(dropout)
+
+    def forward(self, x: Tensor, mask: Tensor) -> Tensor:
+        h = self.norm1(x)
+        x = x + self.dropout(self.attn(h, h, key_mask(mask)))
+        h = self.fc2(self.dropout(F.gelu(self.fc1(self.norm2(x)))))
+        return x + self.dropout(h)
+
+
+class CrossModalLayer(nn.Module):
+    """Visual->text cross-attention, visual self-attention, visual FFN; the MoE sits at ``moe.position``.
+
+    With token routing the layer owns a ``router`` that decides per token for the tokens its experts consume
+    (visual tokens for ``query`` / ``ffn``, text tokens for ``kv``); with state-adaptive routing the decision comes
+    from the branch and is shared by all its layers.
+    """
+
+    def __init__(self, hidden_size: int, num_heads: int, ffn_size: int, dropout: float, attn_dropout: float,
+                 eps: float, moe: MoEConfig) -> None:
+        super().__init__()
+        self.position = moe.position if moe.enabled else None
+        e = moe.num_experts
+
+        def linear(is_moe: bool) -> nn.Module:
+            return MoELinear(hidden_size, hidden_size, e) if is_moe else nn.Linear(hidden_size, hidden_size)
+
+        cross = MultiHeadAttention(
+            hidden_size, num_heads, attn_dropout,
+            query=linear(self.position == "query"),
+            key=linear(self.position == "kv"),
+            value=linear(self.position == "kv"),
+        )
+        self.cross_attn = AttentionBlock(cross, hidden_size, dropout, eps)
+        self.self_attn = AttentionBlock(MultiHeadAttention(hidden_size, num_heads, attn_dropout), hidden_size,
+                                        dropout, eps)
+        self.ffn: nn.Module = (
+            MoEFFN(hidden_size, ffn_size, e, dropout, eps) if self.position == "ffn"
+            else FeedForward(hidden_size, ffn_size, dropout, eps)
+        )
+        self.router = Router(hidden_size, e, moe.top_k) if moe.token_wise else None
+
+    def forward(
+        self,
+        x: Tensor,
+        mask: Tensor,
+        text: Tensor,
+        text_mask: Tensor,
+        self_attn_mask: Tensor | None = None,
+        route: RoutingInfo | None = None,
+    ) -> tuple[Tensor, RoutingInfo | None]:
+        """``x`` (B, L, H) visual tokens; ``self_attn_mask`` overrides the plain key mask (graph-aware bias).
+
+        Returns the new visual tokens and, for token routing, this layer's decision.
+        """
+        if self.router is not None and self.position == "query":
+            route = self.router(x, mask)
+        elif self.router is not None and self.position == "kv":
+            route = self.router(text, text_mask)
+        x = self.cross_attn(x, text, key_mask(text_mask), route)
+        x = self.self_attn(x, x, key_mask(mask) if self_attn_mask is None else self_attn_mask)
+        if self.router is not None and self.position == "ffn":
+            route = self.router(x, mask)
+        x = self.ffn(x, route, mask) if isinstance(self.ffn, MoEFFN) else self.ffn(x)
+        return x, route if self.router is not None else None
+
+
+class ActionHead(nn.Module):
+    """DUET's 2-layer scoring MLP: ``Linear -> ReLU -> LN -> Linear(1)``."""
+
+    def __init__(self, hidden_size: int, input_size: int | None = None) -> None:
+        super().__init__()
+        self.hidden = nn.Linear(input_size or hidden_size, hidden_size)
+        self.norm = nn.LayerNorm(hidden_size, eps=1e-12)
+        self.out = nn.Linear(hidden_size, 1)
+
+    def forward(self, x: Tensor) -> Tensor:
+        return self.out(self.norm(torch.relu(self.hidden(x)))).squeeze(-1)
+
+
+__all__ = [
+    "ActionHead",
+    "AttentionBlock",
+    "CrossModalLayer",
+    "FeedForward",
+    "MultiHeadAttention",
+    "PanoLayer",
+    "TextLayer",
+    "biased_key_mask",
+    "key_mask",
+]

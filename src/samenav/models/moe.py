@@ -1,0 +1,291 @@
+"""Mixture of Experts for the cross-modal layers: router -> top-k -> dispatch -> combine.
+
+SAME (paper §3) puts experts at one *position* of every cross-modal layer — the visual query ``W_q`` of the
+visual->text cross-attention (``query``), the textual ``W_k`` and ``W_v`` (``kv``) or the visual FFN (``ffn``) — and
+picks them with a router that reads a *routing feature* (``routing.py``).
+
+Two granularities share this module:
+
+* **state-adaptive / task-wise routing** (``task``, ``text``, ``text_task``, ``multi``, ``multi_task``): one decision
+  per sample per navigation step per branch; ``RoutingInfo.topk_idx`` is ``(B, k)`` and every layer of the branch
+  reuses it;
+* **token-wise routing** (``token``): each layer routes each token itself; ``topk_idx`` is ``(B, L, k)``.
+
+Expert parameters are stored stacked, ``(E, ...)``, so indexing them always produces a gradient for the whole
+tensor (zeros for the experts nobody chose): every parameter receives a gradient at every step and DDP with
+``find_unused_parameters=False`` cannot deadlock (the SAME release skipped idle experts).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, fields
+from typing import Any
+
+import torch
+import torch.nn.functional as F
+from torch import Tensor, nn
+
+from .inputs import RoutingInfo
+
+ROUTING_TYPES: tuple[str, ...] = ("none", "token", "task", "text", "text_task", "multi", "multi_task")
+STATE_ROUTING_TYPES: tuple[str, ...] = ("task", "text", "text_task", "multi", "multi_task")
+POSITIONS: tuple[str, ...] = ("query", "kv", "ffn")
+INIT_STD = 0.02  # BERT's initializer_range
+
+
+@dataclass(frozen=True)
+class MoEConfig:
+    """The ``moe`` config node: which routing feature, where the experts sit, how many, top-k.
+
+    ``balance_coef`` (lambda of the total loss) is read by the trainer; it is kept here so the node round-trips.
+    """
+
+    routing: str = "none"
+    position: str = "query"
+    num_experts: int = 8
+    top_k: int = 2
+    balance_coef: float = 0.8
+
+    def __post_init__(self) -> None:
+        if self.routing not in ROUTING_TYPES:
+            raise ValueError(f"unknown MoE routing {self.routing!r}; valid choices: {', '.join(ROUTING_TYPES)}")
+        if self.position not in POSITIONS:
+            raise ValueError(f"unknown MoE position {self.position!r}; valid choices: {', '.join(POSITIONS)}")
+        if self.enabled and not 1 <= self.top_k <= self.num_experts:
+            raise ValueError(f"need 1 <= top_k <= num_experts, got top_k={self.top_k}, num_experts={self.num_experts}")
+
+    @property
+    def enabled(self) -> bool:
+        return self.routing != "none"
+
+    @property
+    def token_wise(self) -> bool:
+        return self.routing == "token"
+
+    @property
+    def state_adaptive(self) -> bool:
+        """One routing decision per sample per step per branch (everything but ``token`` and ``none``)."""
+        return self.routing in STATE_ROUTING_TYPES
+
+    @classmethod
+    def from_any(cls, cfg: MoEConfig | Mapping[str, Any] | None) -> MoEConfig:
+        """Accept ``None`` (dense), a mapping / OmegaConf node (``cfg.moe``) or a ``MoEConfig``."""
+        if cfg is None:
+            return cls()
+        if isinstance(cfg, MoEConfig):
+            return cfg
+        items = dict(cfg.items())
+        valid = {f.name for f in fields(cls)}
+        unknown = sorted(set(items) - valid)
+        if unknown:
+            raise ValueError(f"unknown moe keys {unknown}; valid keys: {', '.join(sorted(valid))}")
+        return cls(**items)
+
+
+class Router(nn.Module):
+    """``P(x_r) = softmax(W x_r)`` over the experts (Eq. 1–2), then top-k, weights renormalised over the chosen k.
+
+    The softmax runs per row over the expert axis (the SAME release normalised over the batch, so a sample's
+    routing depended on the other samples).
+    """
+
+    def __init__(self, hidden_size: int, num_experts: int, top_k: int) -> None:
+        super().__init__()
+        self.num_experts = num_experts
+        self.top_k = top_k
+        self.gate = nn.Linear(hidden_size, num_experts, bias=False)
+
+    def forward(self, features: Tensor, mask: Tensor | None = None) -> RoutingInfo:
+        """``features`` (..., H) -> decision with ``probs`` (..., E) and ``topk_idx``/``topk_weight`` (..., k)."""
+        probs = self.gate(features).float().softmax(dim=-1)
+        weight, idx = probs.topk(self.top_k, dim=-1)
+        weight = weight / weight.sum(dim=-1, keepdim=True)
+        return RoutingInfo(probs=probs, topk_idx=idx, topk_weight=weight.to(features.dtype), mask=mask)
+
+
+def balance_loss(info: RoutingInfo) -> Tensor:
+    """Load-balancing loss of Eq. 7–9 in the Switch/Mixtral form ``L = N * sum_i F_i * D_i``.
+
+    * ``F_i`` = fraction of routing *assignments* that go to expert ``i``: the number of decisions whose top-k
+      contains ``i``, divided by ``rows * k``. Dividing by ``k`` makes ``sum_i F_i = 1`` for every k, so a perfectly
+      uniform router gives exactly **1.0** (HF Mixtral's ``load_balancing_loss_func`` gives ``k`` there);
+      everything routed to one expert gives ``N / k`` (``N`` for top-1).
+    * ``D_i`` = mean router probability of expert ``i``; the gradient flows through ``D`` only.
+
+    Rows with ``info.mask == False`` (padding tokens under token routing) are excluded.
+    """
+    num_experts = info.probs.shape[-1]
+    top_k = info.topk_idx.shape[-1]
+    probs = info.probs.reshape(-1, num_experts).float()
+    idx = info.topk_idx.reshape(-1, top_k)
+    if info.mask is not None:
+        keep = info.mask.reshape(-1)
+        probs, idx = probs[keep], idx[keep]
+    if probs.shape[0] == 0:
+        return info.probs.sum() * 0.0
+    chosen = torch.zeros_like(probs).scatter_(1, idx, 1.0)
+    fraction = chosen.mean(dim=0) / top_k  # F_i
+    mean_prob = probs.mean(dim=0)  # D_i
+    return num_experts * (fraction * mean_prob).sum()
+
+
+def _group_by_expert(idx: Tensor, weight: Tensor, num_experts: int) -> tuple[Tensor, Tensor, list[int]]:
+    """Sort the (row, slot) assignments by expert: returns row ids, their weights and the count per expert."""
+    top_k = idx.shape[-1]
+    flat = idx.reshape(-1)
+    order = torch.argsort(flat, stable=True)
+    counts = torch.bincount(flat, minlength=num_experts).tolist()
+    return order // top_k, weight.reshape(-1)[order], counts
+
+
+class MoELinear(nn.Module):
+    """``E`` experts ``Linear(in, out)`` replacing one projection (``W_q``, or ``W_k`` / ``W_v``).
+
+    Per-sample routing: because an expert is linear, ``sum_k w_k (W_k x + b_k) = (sum_k w_k W_k) x + sum_k w_k b_k``;
+    we gather the k chosen weights of each sample, mix them into one ``(B, out, in)`` matrix and run a single
+    batched matmul. The cost is the dense projection plus ``B * k * in * out`` for the mix — flat in ``E``.
+    Token routing groups rows by expert instead (Mixtral style).
+    """
+
+    def __init__(self, in_features: int, out_features: int, num_experts: int) -> None:
+        super().__init__()
+        self.in_features, self.out_features, self.num_experts = in_features, out_features, num_experts
+        self.weight = nn.Parameter(torch.empty(num_experts, out_features, in_features))
+        self.bias = nn.Parameter(torch.empty(num_experts, out_features))
+        self.reset_parameters()
+
+    def reset_parameters(self) -> None:
+        nn.init.normal_(self.weight, std=INIT_STD)
+        nn.init.zeros_(self.bias)
+
+    def expert(self, e: int, x: Tensor) -> Tensor:
+        """Expert ``e`` alone on rows ``x`` (..., in)."""
+        return F.linear(x, self.weight[e], self.bias[e])
+
+    def forward(self, x: Tensor, route: RoutingInfo) -> Tensor:
+        """``x`` (B, L, in); ``route.topk_idx`` (B, k) per sample or (B, L, k) per token."""
+        if route.topk_idx.dim() == x.dim():
+            return self._forward_tokens(x, route)
+        idx, w = route.topk_idx, route.topk_weight.to(x.dtype)  # (B, k)
+        weight = torch.einsum("bk,bkoi->boi", w, self.weight[idx])
+        bias = torch.einsum("bk,bko->bo", w, self.bias[idx])
+        return torch.baddbmm(bias.unsqueeze(1), x, weight.transpose(1, 2))
+
+    def _forward_tokens(self, x: Tensor, route: RoutingInfo) -> Tensor:
+        rows = x.reshape(-1, self.in_features)
+        idx = route.topk_idx.reshape(-1, route.topk_idx.shape[-1])
+        w = route.topk_weight.reshape(idx.shape).to(x.dtype)
+        out = dispatch(rows, idx, w, self.num_experts, self.out_features, self.expert, _row_mask(route))
+        return out.view(*x.shape[:-1], self.out_features)
+
+
+class MoEFFN(nn.Module):
+    """``E`` experts, each a whole post-LN FFN sub-layer ``LN(x + W2 act(W1 x))`` of the visual stream.
+
+    Each expert owns its LayerNorm, as in the SAME release, so SAME checkpoints map one-to-one and a dense FFN
+    upcycles exactly (the renormalised top-k weights sum to 1). Rows are grouped by expert and each expert runs
+    once on its rows: ``k`` times the dense FFN work whatever ``E`` is. Padding rows (``mask``) are skipped.
+    """
+
+    def __init__(self, hidden_size: int, ffn_size: int, num_experts: int, dropout: float, eps: float) -> None:
+        super().__init__()
+        self.hidden_size, self.num_experts, self.eps = hidden_size, num_experts, eps
+        self.fc1 = MoELinear(hidden_size, ffn_size, num_experts)
+        self.fc2 = MoELinear(ffn_size, hidden_size, num_experts)
+        self.norm = ExpertLayerNorm(hidden_size, num_experts, eps)
+        self.dropout = nn.Dropout(dropout)
+
+    def expert(self, e: int, x: Tensor) -> Tensor:
+        h = self.fc2.expert(e, F.gelu(self.fc1.expert(e, x)))
+        return self.norm.expert(e, x + self.dropout(h))
+
+    def forward(self, x: Tensor, route: RoutingInfo, mask: Tensor | None = None) -> Tensor:
+        """``x`` (B, L, H); per-sample ``route`` (B, k) applies to all of a sample's tokens; ``mask`` (B, L)."""
+        idx, w = route.topk_idx, route.topk_weight
+        if idx.dim() == 2:  # per sample -> every token inherits its sample's experts
+            idx = idx.unsqueeze(1).expand(-1, x.shape[1], -1)
+            w = w.unsqueeze(1).expand(-1, x.shape[1], -1)
+        else:
+            mask = route.mask if route.mask is not None else mask
+        k = idx.shape[-1]
+        row_mask = None if mask is None else mask.reshape(-1)
+        out = dispatch(
+            x.reshape(-1, self.hidden_size), idx.reshape(-1, k), w.reshape(-1, k).to(x.dtype),
+            self.num_experts, self.hidden_size, self.expert, row_mask,
+        )
+        return out.view_as(x)
+
+
+class ExpertLayerNorm(nn.Module):
+    """One LayerNorm per expert, stacked ``(E, H)``."""
+
+    def __init__(self, hidden_size: int, num_experts: int, eps: float) -> None:
+        super().__init__()
+        self.eps = eps
+        self.weight = nn.Parameter(torch.ones(num_experts, hidden_size))
+        self.bias = nn.Parameter(torch.zeros(num_experts, hidden_size))
+
+    def expert(self, e: int, x: Tensor) -> Tensor:
+        return F.layer_norm(x, x.shape[-1:], self.weight[e], self.bias[e], self.eps)
+
+
+def _row_mask(route: RoutingInfo) -> Tensor | None:
+    return None if route.mask is None else route.mask.reshape(-1)
+
+
+def dispatch(
+    rows: Tensor,
+    idx: Tensor,
+    weight: Tensor,
+    num_experts: int,
+    out_features: int,
+    expert_fn: Any,
+    row_mask: Tensor | None = None,
+) -> Tensor:
+    """Send each row to its k experts and combine: ``out[r] = sum_j weight[r, j] * expert_fn(idx[r, j], rows[r])``.
+
+    Rows where ``row_mask`` is False get zeros and cost nothing. The loop runs over experts that received rows
+    (at most ``E`` small Python iterations); each expert processes all its rows in one call.
+    """
+    out = rows.new_zeros(rows.shape[0], out_features)
+    if row_mask is not None:
+        keep = row_mask.nonzero().squeeze(1)
+        rows_kept, idx, weight = rows[keep], idx[keep], weight[keep]
+    else:
+        keep, rows_kept = None, rows
+    row_ids, row_weight, counts = _group_by_expert(idx, weight, num_experts)
+    start = 0
+    for e, n in enumerate(counts):
+        if n == 0:
+            continue
+        sel = row_ids[start : start + n]
+        y = expert_fn(e, rows_kept[sel]) * row_weight[start : start + n, None]
+        target = sel if keep is None else keep[sel]
+        out.index_add_(0, target, y)
+        start += n
+    return out
+
+
+def expert_parameters(module: nn.Module) -> list[tuple[str, nn.Parameter]]:
+    """Every stacked expert tensor ``(E, ...)`` under ``module``, by qualified name (parameter counts, upcycling)."""
+    found = []
+    for name, sub in module.named_modules():
+        if isinstance(sub, MoELinear | ExpertLayerNorm):
+            found.extend((f"{name}.{pname}" if name else pname, p) for pname, p in sub.named_parameters(recurse=False))
+    return found
+
+
+__all__ = [
+    "POSITIONS",
+    "ROUTING_TYPES",
+    "STATE_ROUTING_TYPES",
+    "ExpertLayerNorm",
+    "MoEConfig",
+    "MoEFFN",
+    "MoELinear",
+    "Router",
+    "balance_loss",
+    "dispatch",
+    "expert_parameters",
+]

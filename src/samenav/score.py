@@ -1,0 +1,90 @@
+"""Score a submission file offline: ``python -m samenav.score --data-dir D --task T --split S --preds P.json``.
+
+Reads the split's annotations and the connectivity graphs under the data root D (laid out like DUET's
+``datasets/`` folder, see ``samenav.data.layout.DataLayout``) and prints one JSON object of metrics on stdout,
+keyed as ``samenav.metrics.evaluate`` documents (rates in percent, lengths in metres). Bad input ends with a
+one-line error naming the file and the field, and exit status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from samenav.data.layout import DataLayout
+from samenav.data.readers import read_episodes
+from samenav.metrics.evaluate import METRIC_KEYS, SubmissionError, evaluate
+from samenav.sim.graph import Connectivity
+
+USER_ERRORS = (ValueError, KeyError, OSError)
+
+
+class ScoreError(Exception):
+    """A user error, already phrased with the file it is about."""
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(prog="python -m samenav.score", description=__doc__.splitlines()[0])
+    parser.add_argument("--data-dir", type=Path, default=Path("."), help="data root laid out like DUET's datasets/")
+    parser.add_argument("--task", required=True, choices=list(METRIC_KEYS))
+    parser.add_argument("--split", required=True, help="e.g. val_seen, val_unseen (the annotation file's split)")
+    parser.add_argument("--preds", required=True, type=Path, help="submission JSON: [{instr_id, trajectory}, ...]")
+    parser.add_argument("--annotations", type=Path, help="annotation file (ObjectNav: folder) instead of the layout's")
+    parser.add_argument("--connectivity", type=Path, help="connectivity folder instead of the layout's")
+    parser.add_argument("--bboxes", type=Path, help="REVERIE BBoxes.json instead of the layout's")
+    parser.add_argument(
+        "--spl-length",
+        choices=["reference", "shortest"],
+        help="SPL's L: reference path length (DUET) or d(start, goal) (official R2R); default: each task's evaluation",
+    )
+    return parser.parse_args(argv)
+
+
+def load_predictions(path: Path) -> list:
+    try:
+        preds = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise FileNotFoundError(f"{path}: predictions file not found") from None
+    except json.JSONDecodeError as err:
+        raise ValueError(f"{path}: not valid JSON ({err})") from None
+    if not isinstance(preds, list):
+        raise ValueError(f"{path}: expected a JSON list of {{instr_id, trajectory}} objects")
+    return preds
+
+
+def score(args: argparse.Namespace) -> dict[str, float]:
+    if args.bboxes is not None and args.task != "reverie":
+        raise ValueError("--bboxes only applies to --task reverie")
+    layout = DataLayout(args.data_dir)
+    graphs = Connectivity.load(args.connectivity or layout.connectivity)
+    annotations = args.annotations or layout.annotations(args.task, args.split)
+    episodes = read_episodes(args.task, args.split, layout, annotations=annotations, bboxes=args.bboxes, graphs=graphs)
+    preds = load_predictions(args.preds)
+    try:
+        return evaluate(args.task, episodes, preds, graphs, spl_length=args.spl_length)
+    except SubmissionError as err:
+        raise ScoreError(f"{args.preds}: {err}") from None
+    except USER_ERRORS as err:  # an episode that cannot be scored
+        raise ScoreError(f"{annotations}: {_message(err)}") from None
+
+
+def _message(err: BaseException) -> str:
+    # KeyError's str() is the repr of its argument: show the plain message
+    return str(err.args[0]) if isinstance(err, KeyError) and err.args else str(err)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    try:
+        metrics = score(args)
+    except (ScoreError, *USER_ERRORS) as err:
+        print(f"error: {_message(err)}", file=sys.stderr)
+        return 2
+    print(json.dumps(metrics))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

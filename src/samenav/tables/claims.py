@@ -1,0 +1,72 @@
+"""Check the paper's claims on a table of means — ours, and the paper's own numbers as a control.
+
+A claim is judged on means only; ``gap`` (how far the claimed row is ahead, in the metric's units, positive when the
+claim holds) lets a reader see whether it holds by a hair or clearly. A claim whose numbers are missing is
+``undetermined``, never ``holds``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+from samenav.tables.spec import HIGHER_IS_BETTER, Claim
+
+Values = Mapping[str, Mapping[str, float | None]]  # row id -> metrics key -> mean (None: no number)
+
+
+@dataclass(frozen=True)
+class ClaimResult:
+    """Outcome of one claim: ``holds`` is True / False, or None when a number it needs is missing."""
+
+    claim: Claim
+    holds: bool | None
+    gap: float | None
+    detail: str
+
+    @property
+    def verdict(self) -> str:
+        return {True: "holds", False: "does not hold", None: "undetermined"}[self.holds]
+
+
+def _score(values: Values, row: str, keys: tuple[str, ...], key: str | None) -> float | None:
+    """Signed score (higher = better) of ``row`` on one key, or the mean over ``keys`` when ``key`` is None."""
+    ks = keys if key is None else (key,)
+    scores = []
+    for k in ks:
+        v = values.get(row, {}).get(k)
+        if v is None:
+            return None
+        scores.append(v if k.rsplit("/", 1)[-1] in HIGHER_IS_BETTER else -v)
+    return sum(scores) / len(scores)
+
+
+def check_claim(claim: Claim, values: Values, rows: tuple[str, ...]) -> ClaimResult:
+    """Judge ``claim`` on ``values``; ``rows`` are the table's rows eligible by default for best / worst."""
+    others = claim.others or tuple(r for r in rows if r != claim.row)
+    others = tuple(r for r in others if r != claim.row)
+    per_key: tuple[str | None, ...] = (None,) if claim.reduce == "mean" else claim.keys
+    gaps: list[float] = []
+    missing: list[str] = []
+    for key in per_key:
+        label = key or f"mean({', '.join(claim.keys)})"
+        mine = _score(values, claim.row, claim.keys, key)
+        theirs = {o: _score(values, o, claim.keys, key) for o in others}
+        absent = [claim.row] * (mine is None) + [o for o, s in theirs.items() if s is None]
+        if absent:
+            missing.append(f"{label}: no number for {', '.join(absent)}")
+            continue
+        # > 0 when the claim holds: ahead of every other row (best / better) or behind all of them (worst)
+        gap = min(theirs.values()) - mine if claim.kind == "worst" else mine - max(theirs.values())
+        gaps.append(gap - claim.margin)
+    if missing:
+        return ClaimResult(claim, None, None, "; ".join(missing))
+    worst_gap = min(gaps)
+    holds = worst_gap > 0 if claim.strict else worst_gap >= 0
+    tie = "" if claim.strict else " (ties count)"
+    return ClaimResult(claim, holds, worst_gap, f"smallest margin {worst_gap:+.2f}{tie}")
+
+
+def check_claims(claims: tuple[Claim, ...], values: Values, rows: tuple[str, ...]) -> list[ClaimResult]:
+    """Judge every claim of a table."""
+    return [check_claim(c, values, rows) for c in claims]

@@ -1,0 +1,256 @@
+"""Collect the runs of a table: ``metrics.json`` per row and seed -> mean ± std per cell, row status, claims.
+
+Run directories are ``<runs_root>/<profile>/<table>/<row>/seed<N>/``. A run counts as finished when its
+``metrics.json`` (written by ``python -m samenav.train``) exists and does not record a failure; ``run.json`` (written
+by ``reproduce``) records the command, exit status, wall time and, for a failed run, the reason. Nothing here invents
+a number: a cell without a run says so.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from samenav.tables.claims import ClaimResult, check_claims
+from samenav.tables.spec import PaperNumber, Row, TableSpec, source
+
+METRICS_FILE = "metrics.json"
+RUN_FILE = "run.json"
+_FAILED = frozenset({"failed", "error", "crashed"})
+_UNFINISHED = frozenset({"running", "started", "interrupted"})
+_WALL_KEYS = ("wall_time_s", "wall_time", "time_s", "elapsed_s", "train_time_s")
+
+
+def run_dir(runs_root: Path, profile: str, table: str, row: str, seed: int) -> Path:
+    """Where one (row, seed) run of a profile lives."""
+    return Path(runs_root) / profile / table / row / f"seed{seed}"
+
+
+def _flatten(d: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for k, v in d.items():
+        key = f"{prefix}/{k}" if prefix else str(k)
+        if isinstance(v, Mapping):
+            out.update(_flatten(v, key))
+        else:
+            out[key] = v
+    return out
+
+
+def read_metrics(path: Path) -> tuple[dict[str, float], dict[str, Any]]:
+    """``metrics.json`` -> (``split/task/metric`` -> number, run info).
+
+    Accepts the flat form (``{"val_unseen/r2r/sr": 71.0, "seed": 0, ...}``), nested splits/tasks, or a ``metrics``
+    mapping beside an ``info``/``run`` mapping, so the table code does not break when the writer groups keys.
+    """
+    data = json.loads(Path(path).read_text())
+    if not isinstance(data, Mapping):
+        raise ValueError(f"{path}: expected a JSON object, got {type(data).__name__}")
+    metrics_part = data.get("metrics") if isinstance(data.get("metrics"), Mapping) else None
+    info: dict[str, Any] = {}
+    for name in ("info", "run"):
+        if isinstance(data.get(name), Mapping):
+            info.update(data[name])
+    flat = _flatten(metrics_part if metrics_part is not None else data)
+    metrics: dict[str, float] = {}
+    for k, v in flat.items():
+        is_number = isinstance(v, int | float) and not isinstance(v, bool)
+        if k.count("/") == 2 and is_number:
+            metrics[k] = float(v)
+        elif "/" not in k:
+            info.setdefault(k, v)
+    if metrics_part is not None:
+        info.update({k: v for k, v in data.items() if k not in ("metrics", "info", "run")})
+    return metrics, info
+
+
+def wall_time(info: Mapping[str, Any], record: Mapping[str, Any]) -> float | None:
+    """The run's wall time in seconds: the training run's own figure, else what ``reproduce`` measured."""
+    for src in (info, record):
+        for k in _WALL_KEYS:
+            v = src.get(k)
+            if isinstance(v, int | float) and not isinstance(v, bool):
+                return float(v)
+    return None
+
+
+@dataclass(frozen=True)
+class SeedRun:
+    """One (row, seed) run as found on disk."""
+
+    seed: int
+    path: Path
+    status: str  # "done" | "failed" | "missing"
+    metrics: Mapping[str, float] = field(default_factory=dict)
+    info: Mapping[str, Any] = field(default_factory=dict)
+    record: Mapping[str, Any] = field(default_factory=dict)
+    reason: str | None = None
+
+    @property
+    def wall_time_s(self) -> float | None:
+        return wall_time(self.info, self.record)
+
+
+def read_run(path: Path, seed: int) -> SeedRun:
+    """Read one run directory.
+
+    Finished = ``metrics.json`` exists and its run record does not say ``failed`` (the trainer records failures
+    there) or ``running`` (a killed run). A corrupt ``metrics.json`` makes the run failed, with the parse error.
+    """
+    path = Path(path)
+    record: dict[str, Any] = {}
+    if (path / RUN_FILE).exists():
+        try:
+            record = json.loads((path / RUN_FILE).read_text())
+        except json.JSONDecodeError as e:
+            record = {"status": "failed", "reason": f"unreadable {RUN_FILE}: {e}"}
+    if (path / METRICS_FILE).exists():
+        try:
+            metrics, info = read_metrics(path / METRICS_FILE)
+        except (ValueError, json.JSONDecodeError) as e:
+            return SeedRun(seed, path, "failed", record=record, reason=f"unreadable {METRICS_FILE}: {e}")
+        status = str(info.get("status", "done")).lower()
+        if status in _FAILED:
+            parts = [str(x) for x in (info.get("error"), record.get("reason")) if x]
+            reason = "\n".join(parts) or "the training run marked itself failed"
+            return SeedRun(seed, path, "failed", metrics, info, record, reason)
+        if status in _UNFINISHED:  # killed mid-run: not finished, so it is run again
+            return SeedRun(seed, path, "missing", metrics, info, record)
+        return SeedRun(seed, path, "done", metrics, info, record)
+    if record.get("status") == "failed":
+        return SeedRun(seed, path, "failed", record=record, reason=str(record.get("reason") or "failed"))
+    return SeedRun(seed, path, "missing", record=record)
+
+
+def mean_std(values: Sequence[float]) -> tuple[float, float | None]:
+    """Mean and sample standard deviation (ddof = 1; None for a single seed, which has no spread)."""
+    n = len(values)
+    mean = math.fsum(values) / n
+    if n < 2:
+        return mean, None
+    return mean, math.sqrt(math.fsum((v - mean) ** 2 for v in values) / (n - 1))
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One table cell: our mean ± std over finished seeds beside the paper's number.
+
+    ``status``: ``ok`` (numbers), ``no_run`` (the row has no finished run), ``absent`` (finished runs wrote no such
+    key), ``pending`` (absent because the capability does not exist yet; ``note`` says which), ``paper_only``.
+    """
+
+    key: str
+    status: str
+    paper: PaperNumber | None
+    zero_shot: bool = False
+    mean: float | None = None
+    std: float | None = None
+    n: int = 0
+    values: tuple[float, ...] = ()
+    note: str | None = None
+
+
+@dataclass(frozen=True)
+class RowResult:
+    """A row's runs and cells. ``status``: done, partial (some seeds failed or missing), failed, missing, paper."""
+
+    row: Row
+    status: str
+    source: tuple[str, str] | None
+    runs: tuple[SeedRun, ...]
+    cells: tuple[Cell, ...]
+
+    @property
+    def seeds_done(self) -> tuple[int, ...]:
+        return tuple(r.seed for r in self.runs if r.status == "done")
+
+    @property
+    def failures(self) -> dict[int, str]:
+        return {r.seed: r.reason or "failed" for r in self.runs if r.status == "failed"}
+
+    @property
+    def wall_time_s(self) -> float | None:
+        """Mean wall time per finished seed."""
+        times = [t for r in self.runs if r.status == "done" and (t := r.wall_time_s) is not None]
+        return math.fsum(times) / len(times) if times else None
+
+    def mean(self, key: str) -> float | None:
+        cell = next((c for c in self.cells if c.key == key), None)
+        return cell.mean if cell is not None else None
+
+
+@dataclass(frozen=True)
+class TableResult:
+    """Everything a renderer needs for one table."""
+
+    spec: TableSpec
+    profile: str
+    seeds: tuple[int, ...]
+    rows: tuple[RowResult, ...]
+    claims: tuple[ClaimResult, ...]
+    paper_claims: tuple[ClaimResult, ...]
+
+    @property
+    def wall_time_s(self) -> float:
+        """Total wall time of the runs this table trained itself (reused rows are counted where they are trained)."""
+        return math.fsum(
+            t for rr in self.rows if rr.row.runs for r in rr.runs if r.status == "done" and (t := r.wall_time_s)
+        )
+
+
+def _row_status(row: Row, runs: Sequence[SeedRun]) -> str:
+    if row.paper_only:
+        return "paper"
+    states = {r.status for r in runs}
+    if states == {"done"}:
+        return "done"
+    if "done" in states:
+        return "partial"
+    return "failed" if "failed" in states else "missing"
+
+
+def _cells(spec: TableSpec, row: Row, runs: Sequence[SeedRun]) -> tuple[Cell, ...]:
+    done = [r for r in runs if r.status == "done"]
+    cells = []
+    for col, paper in zip(spec.columns, row.paper):
+        key = col.key_for(row)
+        zs = col.task_for(row) in row.zero_shot or "all" in row.zero_shot
+        if row.paper_only:
+            cells.append(Cell(key, "paper_only", paper, zs))
+            continue
+        if not done:
+            cells.append(Cell(key, "no_run", paper, zs, note=col.pending))
+            continue
+        values = tuple(r.metrics[key] for r in done if key in r.metrics)
+        if not values:
+            status = "pending" if col.pending else "absent"
+            cells.append(Cell(key, status, paper, zs, note=col.pending or f"no {key} in {METRICS_FILE}"))
+            continue
+        mean, std = mean_std(values)
+        note = None if len(values) == len(done) else f"{len(done) - len(values)} finished seed(s) lack {key}"
+        cells.append(Cell(key, "ok", paper, zs, mean, std, len(values), values, note))
+    return tuple(cells)
+
+
+def collect_table(spec: TableSpec, runs_root: Path, profile: str, seeds: Sequence[int]) -> TableResult:
+    """Read every row's runs for ``seeds`` and judge the claims on our means and on the paper's numbers."""
+    rows = []
+    for row in spec.rows:
+        src = source(spec, row)
+        runs = () if src is None else tuple(read_run(run_dir(runs_root, profile, *src, s), s) for s in seeds)
+        rows.append(RowResult(row, _row_status(row, runs), src, runs, _cells(spec, row, runs)))
+    ranked = tuple(r.id for r in spec.rows if not r.paper_only)
+    ours = {rr.row.id: {c.key: c.mean for c in rr.cells} for rr in rows}
+    paper = {rr.row.id: {c.key: (None if c.paper is None else float(c.paper)) for c in rr.cells} for rr in rows}
+    return TableResult(
+        spec,
+        profile,
+        tuple(seeds),
+        tuple(rows),
+        tuple(check_claims(spec.claims, ours, ranked)),
+        tuple(check_claims(spec.claims, paper, ranked)),
+    )

@@ -1,0 +1,167 @@
+"""Figures: ours vs the paper per table, and expert usage per task and per navigation step.
+
+matplotlib runs on the Agg backend (no display needed in CI or on a cluster node).
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+
+from samenav.tables.collect import TableResult
+from samenav.tables.render import metric_name
+
+ROUTING_STATS_FILE = "routing_stats.json"
+
+
+def table_figure(table: TableResult, path: Path) -> Path | None:
+    """Bars of our mean ± std beside the paper's marker, one panel per (column group, metric) in ``figure_metrics``.
+
+    Rows without a run of ours and without a paper number are left out of a panel; returns None when the table
+    has nothing to plot (no ``figure_metrics``).
+    """
+    spec = table.spec
+    cols = [(i, c) for i, c in enumerate(spec.columns) if c.metric in spec.figure_metrics]
+    rows = [rr for rr in table.rows if not rr.row.paper_only]
+    if not cols or not rows:
+        return None
+    ncols = min(4, len(cols))
+    nrows = -(-len(cols) // ncols)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(3.2 * ncols, 2.6 * nrows + 0.6), squeeze=False)
+    x = np.arange(len(rows))
+    for ax, (i, col) in zip(axes.flat, cols):
+        cells = [rr.cells[i] for rr in rows]
+        ours = np.array([np.nan if c.mean is None else c.mean for c in cells])
+        err = np.array([0.0 if c.std is None else c.std for c in cells])
+        paper = np.array([np.nan if c.paper is None else float(c.paper) for c in cells])
+        ax.bar(x, np.nan_to_num(ours), yerr=err, color="tab:blue", alpha=0.8, label="ours", capsize=2)
+        for xi, o in zip(x, ours):
+            if np.isnan(o):
+                ax.text(xi, 0, "–", ha="center", va="bottom", fontsize=8)
+        ax.plot(x, paper, "o", mfc="none", mec="tab:red", label="paper")
+        ax.set_title(f"{col.group}\n{metric_name(col.metric)}", fontsize=8)
+        ax.set_xticks(x, [rr.row.label.strip() for rr in rows], rotation=60, ha="right", fontsize=7)
+        ax.tick_params(axis="y", labelsize=7)
+    for ax in list(axes.flat)[len(cols) :]:
+        ax.axis("off")
+    axes.flat[0].legend(fontsize=7)
+    fig.suptitle(f"{spec.title} — profile {table.profile}, seeds {', '.join(map(str, table.seeds))}", fontsize=9)
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+@dataclass(frozen=True)
+class RoutingStats:
+    """Expert selections per (task, branch): ``usage[(task, branch)]`` is a (steps, experts) array of counts."""
+
+    num_experts: int
+    usage: Mapping[tuple[str, str], np.ndarray]
+
+    @property
+    def tasks(self) -> list[str]:
+        return sorted({t for t, _ in self.usage})
+
+    @property
+    def branches(self) -> list[str]:
+        return sorted({b for _, b in self.usage})
+
+    def per_task(self, branch: str) -> np.ndarray:
+        """(tasks, experts) share of selections, each row summing to 1 (zero rows stay zero)."""
+        rows = [self.usage.get((t, branch), np.zeros((1, self.num_experts))).sum(0) for t in self.tasks]
+        m = np.asarray(rows, dtype=np.float64)
+        return m / np.maximum(m.sum(1, keepdims=True), 1e-12)
+
+    def per_step(self, task: str, branch: str) -> np.ndarray:
+        """(steps, experts) share of selections at each navigation step."""
+        m = np.asarray(self.usage[(task, branch)], dtype=np.float64)
+        return m / np.maximum(m.sum(1, keepdims=True), 1e-12)
+
+
+def parse_routing_stats(data: Mapping[str, Any]) -> RoutingStats:
+    """Routing statistics JSON -> :class:`RoutingStats`.
+
+    Format: ``{"num_experts": E, "tasks": {task: {branch: [[count per expert] per step]}}}``; a task may map directly
+    to the (steps, experts) list when the model has one router (branch ``"all"``).
+    """
+    if "tasks" not in data or not isinstance(data["tasks"], Mapping):
+        raise ValueError("routing stats: expected a 'tasks' mapping of task -> {branch: steps x experts counts}")
+    usage: dict[tuple[str, str], np.ndarray] = {}
+    for task, per_branch in data["tasks"].items():
+        branches = per_branch if isinstance(per_branch, Mapping) else {"all": per_branch}
+        for branch, counts in branches.items():
+            arr = np.asarray(counts, dtype=np.float64)
+            if arr.ndim != 2:
+                raise ValueError(f"routing stats {task}/{branch}: expected steps x experts, got shape {arr.shape}")
+            usage[(task, branch)] = arr
+    if not usage:
+        raise ValueError("routing stats: no task has any counts")
+    num = int(data.get("num_experts") or next(iter(usage.values())).shape[1])
+    bad = {k: a.shape for k, a in usage.items() if a.shape[1] != num}
+    if bad:
+        raise ValueError(f"routing stats: {num} experts expected, got {bad}")
+    return RoutingStats(num, usage)
+
+
+def load_routing_stats(path: Path) -> RoutingStats:
+    return parse_routing_stats(json.loads(Path(path).read_text()))
+
+
+def routing_figure(stats: RoutingStats, path: Path, title: str = "") -> Path:
+    """Expert usage: per branch, a task x expert heat map, then one step x expert heat map per task."""
+    branches, tasks = stats.branches, stats.tasks
+    ncols = 1 + len(tasks)
+    fig, axes = plt.subplots(len(branches), ncols, figsize=(2.4 * ncols + 1, 2.4 * len(branches) + 0.6), squeeze=False)
+    experts = np.arange(stats.num_experts)
+    for bi, branch in enumerate(branches):
+        ax = axes[bi, 0]
+        im = ax.imshow(stats.per_task(branch), aspect="auto", vmin=0, vmax=1, cmap="viridis")
+        ax.set_yticks(range(len(tasks)), tasks, fontsize=7)
+        ax.set_xticks(experts, experts, fontsize=7)
+        ax.set_title(f"{branch}: usage per task", fontsize=8)
+        ax.set_xlabel("expert", fontsize=7)
+        for ti, task in enumerate(tasks, start=1):
+            ax = axes[bi, ti]
+            if (task, branch) not in stats.usage:
+                ax.axis("off")
+                continue
+            ax.imshow(stats.per_step(task, branch), aspect="auto", vmin=0, vmax=1, cmap="viridis")
+            ax.set_title(f"{branch}: {task} per step", fontsize=8)
+            ax.set_xticks(experts, experts, fontsize=7)
+            ax.set_xlabel("expert", fontsize=7)
+            ax.set_ylabel("step", fontsize=7)
+            ax.tick_params(axis="y", labelsize=7)
+    fig.colorbar(im, ax=axes.ravel().tolist(), shrink=0.8, label="share of selections")
+    if title:
+        fig.suptitle(title, fontsize=9)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def merge_routing_stats(stats: Sequence[RoutingStats]) -> RoutingStats:
+    """Sum counts over seeds (steps padded with zeros to the longest run)."""
+    if not stats:
+        raise ValueError("no routing stats to merge")
+    num = stats[0].num_experts
+    keys = sorted({k for s in stats for k in s.usage})
+    merged: dict[tuple[str, str], np.ndarray] = {}
+    for k in keys:
+        arrays = [s.usage[k] for s in stats if k in s.usage]
+        steps = max(a.shape[0] for a in arrays)
+        merged[k] = sum(np.pad(a, ((0, steps - a.shape[0]), (0, 0))) for a in arrays)
+    return RoutingStats(num, merged)

@@ -1,0 +1,243 @@
+"""Render a collected table as Markdown, LaTeX and JSON: ours (mean ± std over seeds) beside the paper's number.
+
+Every cell reads ``ours (paper)``. ``ours`` is a number only when a finished run wrote it; otherwise it says why
+there is none: ``–`` (no finished run; the row's status says failed or not run), ``n/a`` (the run wrote no such
+metric), ``not yet available`` (the capability does not exist yet). Zero-shot cells (tasks the row did not train on)
+are italic in Markdown and LaTeX and flagged in JSON.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from typing import Any
+
+from samenav.tables.collect import Cell, RowResult, TableResult
+from samenav.tables.spec import HIGHER_IS_BETTER, LOWER_IS_BETTER, Column
+
+_ARROW = {**{m: "↑" for m in HIGHER_IS_BETTER}, **{m: "↓" for m in LOWER_IS_BETTER}}
+_NAMES = {"tl": "TL", "ne": "NE", "sr": "SR", "osr": "OSR", "spl": "SPL", "ndtw": "nDTW", "sdtw": "SDTW", "cls": "CLS",
+          "rgs": "RGS", "rgspl": "RGSPL", "gp": "GP", "det_sr": "Det-SR"}  # fmt: skip
+_STATUS = {"done": "done", "partial": "partial", "failed": "FAILED", "missing": "not run", "paper": "paper only"}
+_VERDICT = {True: "✓ holds", False: "✗ does not hold", None: "? undetermined"}
+_LATEX_ESCAPES = {"&": r"\&", "%": r"\%", "$": r"\$", "#": r"\#", "_": r"\_", "{": r"\{", "}": r"\}",
+                  "~": r"\textasciitilde{}", "^": r"\^{}", "\\": r"\textbackslash{}", "±": r"$\pm$",
+                  "λ": r"$\lambda$", "↑": r"$\uparrow$", "↓": r"$\downarrow$", "✓": r"\checkmark{}",
+                  "✗": r"$\times$", "–": "--"}  # fmt: skip
+
+
+def metric_name(metric: str) -> str:
+    return _NAMES.get(metric, metric.upper()) + _ARROW.get(metric, "")
+
+
+def _decimals(table: TableResult, col_index: int) -> int:
+    """Decimals for our numbers in a column: as many as the paper prints there, at least one (means over seeds)."""
+    printed = [
+        len(c.paper.text.split(".")[1]) if "." in c.paper.text else 0
+        for rr in table.rows
+        if (c := rr.cells[col_index]).paper is not None
+    ]
+    return max([1, *printed])
+
+
+def format_duration(seconds: float | None) -> str:
+    if seconds is None:
+        return "–"
+    s = round(seconds)
+    if s < 60:
+        return f"{seconds:.1f} s"
+    h, rem = divmod(s, 3600)
+    m, s = divmod(rem, 60)
+    return f"{h}h {m:02d}m" if h else f"{m}m {s:02d}s"
+
+
+def ours_text(cell: Cell, decimals: int) -> str:
+    """Our side of a cell: ``52.1 ± 1.2``, or the reason there is no number."""
+    if cell.status == "ok":
+        assert cell.mean is not None
+        text = f"{cell.mean:.{decimals}f}"
+        return text if cell.std is None else f"{text} ± {cell.std:.{decimals}f}"
+    return {"pending": "not yet available", "absent": "n/a"}.get(cell.status, "–")
+
+
+def paper_text(cell: Cell) -> str:
+    return "-" if cell.paper is None else cell.paper.text
+
+
+def _seeds(rr: RowResult) -> str:
+    if rr.status == "paper":
+        return ""
+    done = ",".join(map(str, rr.seeds_done)) or "none"
+    return done if rr.status == "done" else f"{done} of {len(rr.runs)}"
+
+
+def _source(rr: RowResult, table: TableResult) -> str:
+    if rr.source is None or rr.source == (table.spec.id, rr.row.id):
+        return ""
+    return f" (= {rr.source[0]}/{rr.source[1]})"
+
+
+def _header(table: TableResult) -> str:
+    spec = table.spec
+    return (
+        f"profile `{table.profile}` · seeds {', '.join(map(str, table.seeds)) or 'none'} · "
+        f"wall time of this table's own runs {format_duration(table.wall_time_s)} · paper `{spec.paper_label}`"
+    )
+
+
+def _failures(table: TableResult) -> list[tuple[str, int, str]]:
+    return [(rr.row.id, seed, reason) for rr in table.rows for seed, reason in rr.failures.items()]
+
+
+def _pending(table: TableResult) -> dict[str, str]:
+    return {c.key: c.note for rr in table.rows for c in rr.cells if c.status == "pending" and c.note}
+
+
+def to_markdown(table: TableResult) -> str:
+    """The table as GitHub Markdown (group labels over their first column), then claims, failures and notes."""
+    spec = table.spec
+    cols: Sequence[Column] = spec.columns
+    decimals = [_decimals(table, i) for i in range(len(cols))]
+    head = [spec.row_header]
+    prev = None
+    for c in cols:
+        head.append(f"{c.group if c.group != prev else ''}<br>{metric_name(c.metric)}")
+        prev = c.group
+    head += ["status", "seeds", "wall / seed"]
+    lines = [
+        f"# {spec.title}",
+        "",
+        _header(table),
+        "",
+        "Cells: **ours** mean ± std over seeds (paper). *Italic*: zero-shot on a task the row did not train on.",
+        "",
+        "| " + " | ".join(head) + " |",
+        "|" + "---|" * len(head),
+    ]
+    for rr in table.rows:
+        cells = []
+        for c, d in zip(rr.cells, decimals):
+            text = f"{ours_text(c, d)} ({paper_text(c)})"
+            cells.append(f"*{text}*" if c.zero_shot else text)
+        label = rr.row.label.strip() + _source(rr, table)
+        wall = "" if rr.status == "paper" else format_duration(rr.wall_time_s)
+        lines.append("| " + " | ".join([label, *cells, _STATUS[rr.status], _seeds(rr), wall]) + " |")
+    lines += ["", "## Claims of the paper", "", "| claim | ours | paper's numbers |", "|---|---|---|"]
+    for ours, paper in zip(table.claims, table.paper_claims):
+        lines.append(f"| {ours.claim.text} | {_VERDICT[ours.holds]} ({ours.detail}) | {_VERDICT[paper.holds]} |")
+    failures = _failures(table)
+    if failures:
+        lines += ["", "## Failed runs", ""]
+        for rid, seed, reason in failures:
+            lines += [f"- `{rid}` seed {seed}:", "", "  ```", *("  " + ln for ln in reason.splitlines()), "  ```"]
+    pending = _pending(table)
+    notes = [*spec.notes, *(f"not yet available — `{k}`: {why}" for k, why in pending.items())]
+    notes += [f"{rr.row.label.strip()}: {rr.row.note}" for rr in table.rows if rr.row.note]
+    if notes:
+        lines += ["", "## Notes", "", *(f"- {n}" for n in notes)]
+    return "\n".join(lines) + "\n"
+
+
+def latex_escape(text: str) -> str:
+    return "".join(_LATEX_ESCAPES.get(ch, ch) for ch in text)
+
+
+def to_latex(table: TableResult) -> str:
+    """A booktabs ``table`` (needs ``booktabs`` and ``xcolor``): group headers, ours with the paper in gray."""
+    spec = table.spec
+    cols = spec.columns
+    decimals = [_decimals(table, i) for i in range(len(cols))]
+    groups: list[tuple[str, int]] = []
+    for c in cols:
+        if groups and groups[-1][0] == c.group:
+            groups[-1] = (c.group, groups[-1][1] + 1)
+        else:
+            groups.append((c.group, 1))
+    out = [
+        "% generated by samenav.tables.render; needs \\usepackage{booktabs,xcolor}",
+        "\\begin{table}[t]",
+        "\\centering",
+        "\\resizebox{\\linewidth}{!}{%",
+        "\\begin{tabular}{l" + "c" * len(cols) + "}",
+        "\\toprule",
+        " & " + " & ".join(f"\\multicolumn{{{n}}}{{c}}{{{latex_escape(g)}}}" for g, n in groups) + " \\\\",
+    ]
+    start, rules = 2, []
+    for _, n in groups:
+        rules.append(f"\\cmidrule(lr){{{start}-{start + n - 1}}}")
+        start += n
+    out.append(" ".join(rules))
+    out.append(latex_escape(spec.row_header) + " & " + " & ".join(latex_escape(metric_name(c.metric)) for c in cols))
+    out[-1] += " \\\\"
+    out.append("\\midrule")
+    for rr in table.rows:
+        cells = []
+        for c, d in zip(rr.cells, decimals):
+            text = f"{latex_escape(ours_text(c, d))} \\textcolor{{gray}}{{({latex_escape(paper_text(c))})}}"
+            cells.append(f"\\textit{{{text}}}" if c.zero_shot else text)
+        label = latex_escape(rr.row.label.strip() + _source(rr, table))
+        if rr.status in ("failed", "missing"):
+            label += f" \\textcolor{{red}}{{[{_STATUS[rr.status]}]}}"
+        out.append(label + " & " + " & ".join(cells) + " \\\\")
+    out += [
+        "\\bottomrule",
+        "\\end{tabular}}",
+        f"\\caption{{{latex_escape(spec.title)}. Ours: mean $\\pm$ std over seeds "
+        f"({latex_escape(', '.join(map(str, table.seeds)))}), profile \\texttt{{{latex_escape(table.profile)}}}; "
+        "paper in gray parentheses; italic: zero-shot.}",
+        f"\\label{{ours:{spec.paper_label}}}",
+        "\\end{table}",
+    ]
+    return "\n".join(out) + "\n"
+
+
+def to_json(table: TableResult) -> dict[str, Any]:
+    """Everything in machine-readable form (one object per row with its cells keyed by metrics key)."""
+    spec = table.spec
+
+    def cell(c: Cell) -> dict[str, Any]:
+        return {
+            "status": c.status,
+            "mean": c.mean,
+            "std": c.std,
+            "n": c.n,
+            "values": list(c.values),
+            "paper": None if c.paper is None else float(c.paper),
+            "paper_text": None if c.paper is None else c.paper.text,
+            "zero_shot": c.zero_shot,
+            "note": c.note,
+        }
+
+    return {
+        "table": spec.id,
+        "title": spec.title,
+        "paper_label": spec.paper_label,
+        "experiment": spec.experiment,
+        "profile": table.profile,
+        "seeds": list(table.seeds),
+        "wall_time_s": table.wall_time_s,
+        "columns": [{"key": c.key, "group": c.group, "metric": c.metric} for c in spec.columns],
+        "rows": [
+            {
+                "id": rr.row.id,
+                "label": rr.row.label,
+                "status": rr.status,
+                "source": None if rr.source is None else "/".join(rr.source),
+                "overrides": list(rr.row.overrides),
+                "seeds_done": list(rr.seeds_done),
+                "failures": {str(s): r for s, r in rr.failures.items()},
+                "wall_time_s": rr.wall_time_s,
+                "cells": {c.key: cell(c) for c in rr.cells},
+            }
+            for rr in table.rows
+        ],
+        "claims": [
+            {"text": o.claim.text, "holds": o.holds, "detail": o.detail, "gap": o.gap, "holds_on_paper": p.holds}
+            for o, p in zip(table.claims, table.paper_claims)
+        ],
+        "notes": list(spec.notes),
+    }
+
+
+def to_json_text(table: TableResult) -> str:
+    return json.dumps(to_json(table), indent=2, ensure_ascii=False) + "\n"

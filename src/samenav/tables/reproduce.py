@@ -1,0 +1,354 @@
+"""``python -m samenav.tables.reproduce profile=smoke|quick|full [seeds=[0,1]] [tables=[balance]] ...``
+
+Runs what is missing for the paper's tables, then writes every table. Resumable: a (row, seed) whose
+``experiments/runs/<profile>/<table>/<row>/seed<N>/metrics.json`` is finished is reused, so a killed sweep
+continues where it stopped. Each missing run is one training job::
+
+    python -m samenav.train profile=P seed=S +experiment=<table's experiment> <row overrides> hydra.run.dir=<run dir>
+
+launched as a subprocess (``launcher=subprocess``, the default: a crash or leak stays inside its job) or, for
+short profiles, in this process (``launcher=inprocess``: one Hydra compose + training call per run, saving the
+interpreter and torch import per row). A failed job does not stop the others: its row is rendered as failed with
+the reason (the tail of its stderr), and the exit status is 1.
+
+Options (``key=value``): profile, seeds, tables, jobs (parallel subprocesses), timeout_s, force (rerun finished
+runs), dry_run (print the plan), collect_only (render from what exists), launcher, train_overrides (appended to
+every training command, e.g. ``train_overrides=[trainer=gpu]``), train_module (default samenav.train), specs_dir,
+runs_dir, results_dir, conf_dir.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import shlex
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field, fields
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+from omegaconf import OmegaConf
+
+from samenav.tables import figures
+from samenav.tables.collect import RUN_FILE, TableResult, collect_table, read_run, run_dir
+from samenav.tables.render import format_duration, to_json_text, to_latex, to_markdown
+from samenav.tables.spec import Row, TableSpec, load_specs, source
+
+ROOT = Path(__file__).resolve().parents[3]  # the checkout (editable install); paths default to it
+# Seeds and per-job time limit of each profile (the profile config itself, conf/profile/<name>.yaml, sizes the run).
+PROFILE_DEFAULTS: dict[str, dict[str, Any]] = {
+    "smoke": {"seeds": (0,), "timeout_s": 900.0, "launcher": "subprocess"},
+    "quick": {"seeds": (0, 1, 2), "timeout_s": 4 * 3600.0, "launcher": "subprocess"},
+    "full": {"seeds": (0,), "timeout_s": None, "launcher": "subprocess"},
+}
+STDOUT_LOG = "reproduce.stdout.log"
+STDERR_LOG = "reproduce.stderr.log"
+_TAIL_LINES = 25
+
+
+@dataclass(frozen=True)
+class Options:
+    """Command-line options of ``reproduce`` (see the module docstring)."""
+
+    profile: str = "smoke"
+    seeds: tuple[int, ...] = ()
+    tables: tuple[str, ...] = ()
+    jobs: int = 1
+    timeout_s: float | None = None
+    force: bool = False
+    dry_run: bool = False
+    collect_only: bool = False
+    launcher: str = ""
+    train_overrides: tuple[str, ...] = ()
+    train_module: str = "samenav.train"
+    specs_dir: Path = ROOT / "experiments" / "specs"
+    runs_dir: Path = ROOT / "experiments" / "runs"
+    results_dir: Path = ROOT / "experiments" / "results"
+    conf_dir: Path = ROOT / "conf"
+
+
+def parse_options(argv: Sequence[str]) -> Options:
+    """``key=value`` arguments (OmegaConf syntax, so ``seeds=[0,1]`` is a list) -> :class:`Options`."""
+    known = {f.name: f for f in fields(Options)}
+    cli = OmegaConf.to_container(OmegaConf.from_dotlist(list(argv)))
+    assert isinstance(cli, dict)
+    unknown = sorted(set(cli) - set(known))
+    if unknown:
+        raise SystemExit(f"reproduce: unknown option(s) {unknown}; valid: {', '.join(known)}")
+    profile = str(cli.get("profile", "smoke"))
+    defaults = PROFILE_DEFAULTS.get(profile, {"seeds": (0,), "timeout_s": None, "launcher": "subprocess"})
+    values: dict[str, Any] = {"profile": profile, **defaults}
+    for k, v in cli.items():
+        if k in ("seeds", "tables", "train_overrides"):
+            v = [v] if not isinstance(v, list) else v
+            v = tuple(int(x) for x in v) if k == "seeds" else tuple(str(x) for x in v)
+        elif k.endswith("_dir"):
+            v = Path(str(v))
+        values[k] = v
+    opts = Options(**values)
+    if opts.launcher not in ("subprocess", "inprocess"):
+        raise SystemExit(f"reproduce: launcher must be 'subprocess' or 'inprocess', got {opts.launcher!r}")
+    if opts.launcher == "inprocess" and opts.jobs != 1:
+        raise SystemExit("reproduce: launcher=inprocess runs one job at a time; use launcher=subprocess with jobs>1")
+    if not opts.seeds:
+        raise SystemExit("reproduce: seeds is empty")
+    return opts
+
+
+@dataclass(frozen=True)
+class Job:
+    """One training run: a (table, row) source at one seed."""
+
+    spec: TableSpec
+    row: Row
+    seed: int
+    path: Path
+    overrides: tuple[str, ...]  # everything after `python -m samenav.train`
+    module: str = "samenav.train"
+
+    @property
+    def name(self) -> str:
+        return f"{self.spec.id}/{self.row.id}/seed{self.seed}"
+
+    @property
+    def command(self) -> list[str]:
+        return [sys.executable, "-m", self.module, *self.overrides]
+
+
+def row_overrides(spec: TableSpec, row: Row, profile: str, seed: int, extra: Sequence[str] = ()) -> list[str]:
+    """The training overrides of a run row (without ``hydra.run.dir``)."""
+    return [f"profile={profile}", f"seed={seed}", f"+experiment={spec.experiment}", *row.overrides, *extra]
+
+
+def plan(specs: dict[str, TableSpec], opts: Options) -> tuple[list[Job], list[Job]]:
+    """(jobs to run, finished jobs reused) for the selected tables, each source trained once per seed."""
+    selected = opts.tables or tuple(specs)
+    unknown = [t for t in selected if t not in specs]
+    if unknown:
+        raise SystemExit(f"reproduce: unknown table(s) {unknown}; tables: {', '.join(specs)}")
+    sources: list[tuple[str, str]] = []
+    for t in selected:
+        for row in specs[t].rows:
+            src = source(specs[t], row)
+            if src is not None and src not in sources:
+                sources.append(src)
+    todo, done = [], []
+    for table, rid in sources:
+        spec, row = specs[table], specs[table].row(rid)
+        for seed in opts.seeds:
+            path = run_dir(opts.runs_dir, opts.profile, table, rid, seed).resolve()
+            overrides = (*row_overrides(spec, row, opts.profile, seed, opts.train_overrides), f"hydra.run.dir={path}")
+            job = Job(spec, row, seed, path, overrides, opts.train_module)
+            finished = read_run(path, seed).status == "done"
+            (done if finished and not opts.force else todo).append(job)
+    return todo, done
+
+
+def _clean_tail(text: str, lines: int = _TAIL_LINES) -> str:
+    """Last lines of a log, with progress-bar carriage returns collapsed to their final state."""
+    kept = [ln.rsplit("\r", 1)[-1].rstrip() for ln in text.splitlines()]
+    kept = [ln for ln in kept if ln.strip()]
+    return "\n".join(kept[-lines:])
+
+
+def _record(job: Job, status: str, started: float, **extra: Any) -> dict[str, Any]:
+    return {
+        "status": status,
+        "table": job.spec.id,
+        "row": job.row.id,
+        "seed": job.seed,
+        "overrides": list(job.overrides),
+        "command": shlex.join(job.command),
+        "started": datetime.fromtimestamp(started, UTC).isoformat(timespec="seconds"),
+        "wall_time_s": round(time.time() - started, 3),
+        "host": platform.node(),
+        "python": platform.python_version(),
+        **extra,
+    }
+
+
+def _write_record(job: Job, record: dict[str, Any]) -> None:
+    job.path.mkdir(parents=True, exist_ok=True)
+    tmp = job.path / f".{RUN_FILE}.tmp"
+    tmp.write_text(json.dumps(record, indent=1) + "\n")
+    tmp.replace(job.path / RUN_FILE)
+
+
+def run_subprocess(job: Job, timeout_s: float | None) -> dict[str, Any]:
+    """Run one job as ``python -m samenav.train ...``; logs go to the run directory."""
+    job.path.mkdir(parents=True, exist_ok=True)
+    started = time.time()
+    env = {**os.environ, "HYDRA_FULL_ERROR": "1"}
+    out_path, err_path = job.path / STDOUT_LOG, job.path / STDERR_LOG
+    with out_path.open("w") as out, err_path.open("w") as err:
+        try:
+            rc = subprocess.run(job.command, stdout=out, stderr=err, env=env, timeout=timeout_s, check=False).returncode
+        except subprocess.TimeoutExpired:
+            rc = None
+    tail = _clean_tail(err_path.read_text(errors="replace"))
+    if rc is None:
+        return _record(job, "failed", started, rc=None, reason=f"timed out after {timeout_s:.0f} s\n{tail}")
+    if rc != 0:
+        return _record(job, "failed", started, rc=rc, reason=f"exit status {rc}\n{tail}")
+    if read_run(job.path, job.seed).status != "done":
+        return _record(job, "failed", started, rc=0, reason=f"exit status 0 but no finished metrics.json\n{tail}")
+    return _record(job, "done", started, rc=0)
+
+
+def run_inprocess(job: Job, conf_dir: Path) -> dict[str, Any]:
+    """Run one job in this process: compose the config like the CLI would, then call the training function."""
+    import traceback
+
+    started = time.time()
+    job.path.mkdir(parents=True, exist_ok=True)
+    try:
+        from samenav.tables.inprocess import train_inprocess
+
+        train_inprocess(conf_dir, list(job.overrides), job.path)
+    except BaseException as e:  # a failing row must not end the sweep
+        if isinstance(e, KeyboardInterrupt):
+            raise
+        tb = _clean_tail(traceback.format_exc())
+        (job.path / STDERR_LOG).write_text(traceback.format_exc())
+        return _record(job, "failed", started, rc=None, reason=f"{type(e).__name__}: {e}\n{tb}")
+    if read_run(job.path, job.seed).status != "done":
+        return _record(job, "failed", started, rc=None, reason="training returned but wrote no finished metrics.json")
+    return _record(job, "done", started, rc=0)
+
+
+def run_jobs(jobs: Sequence[Job], opts: Options, log: Callable[[str], None] = print) -> list[dict[str, Any]]:
+    """Run ``jobs`` (``opts.jobs`` at a time for subprocesses), recording each outcome in its ``run.json``."""
+
+    def one(i_job: tuple[int, Job]) -> dict[str, Any]:
+        i, job = i_job
+        log(f"[{i + 1}/{len(jobs)}] {job.name}: {shlex.join(job.overrides)}")
+        if opts.launcher == "inprocess":
+            record = run_inprocess(job, opts.conf_dir)
+        else:
+            record = run_subprocess(job, opts.timeout_s)
+        _write_record(job, record)
+        first = (record.get("reason") or "").splitlines()[:1]
+        log(f"[{i + 1}/{len(jobs)}] {job.name}: {record['status']} in {format_duration(record['wall_time_s'])}"
+            + (f" — {first[0]}" if first else ""))  # fmt: skip
+        return record
+
+    if opts.jobs <= 1:
+        return [one(x) for x in enumerate(jobs)]
+    with ThreadPoolExecutor(max_workers=opts.jobs) as pool:
+        return list(pool.map(one, enumerate(jobs)))
+
+
+def write_table(table: TableResult, out_dir: Path) -> list[Path]:
+    """Markdown, LaTeX, JSON and (where the spec asks) a figure for one table."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    sid = table.spec.id
+    paths = [out_dir / f"{sid}.md", out_dir / f"{sid}.tex", out_dir / f"{sid}.json"]
+    paths[0].write_text(to_markdown(table))
+    paths[1].write_text(to_latex(table))
+    paths[2].write_text(to_json_text(table))
+    fig = figures.table_figure(table, out_dir / f"{sid}.png")
+    return paths + ([fig] if fig else [])
+
+
+def write_routing_figures(specs: dict[str, TableSpec], tables: Sequence[str], opts: Options) -> list[Path]:
+    """One expert-usage figure per trained row that wrote routing statistics (summed over its seeds)."""
+    out = []
+    seen: set[tuple[str, str]] = set()
+    for t in tables:
+        for row in specs[t].rows:
+            src = source(specs[t], row)
+            if src is None or src in seen:
+                continue
+            seen.add(src)
+            files = [run_dir(opts.runs_dir, opts.profile, *src, s) / figures.ROUTING_STATS_FILE for s in opts.seeds]
+            stats = [figures.load_routing_stats(f) for f in files if f.exists()]
+            if stats:
+                path = opts.results_dir / opts.profile / "routing" / f"{src[0]}__{src[1]}.png"
+                title = f"expert usage: {src[0]}/{src[1]}, profile {opts.profile}, seeds {len(stats)}"
+                out.append(figures.routing_figure(figures.merge_routing_stats(stats), path, title))
+    return out
+
+
+def write_index(tables: Sequence[TableResult], opts: Options, elapsed_s: float, path: Path) -> Path:
+    """``README.md`` of a profile's results: one line per table (rows done / failed, claims held, wall time)."""
+    lines = [
+        f"# Tables of the SAME paper — profile `{opts.profile}`",
+        "",
+        f"Seeds {', '.join(map(str, opts.seeds))} · host `{platform.node()}` · "
+        f"generated {datetime.now(UTC).isoformat(timespec='seconds')} · this invocation took "
+        f"{format_duration(elapsed_s)}",
+        "",
+        "| table | rows done | failed | not run | claims holding (ours) | wall time of its runs |",
+        "|---|---|---|---|---|---|",
+    ]
+    for t in tables:
+        st = [rr.status for rr in t.rows if rr.status != "paper"]
+        held = sum(c.holds is True for c in t.claims)
+        done = st.count("done") + st.count("partial")
+        lines.append(
+            f"| [{t.spec.title}]({t.spec.id}.md) | {done}/{len(st)} | {st.count('failed')} | {st.count('missing')} | "
+            f"{held}/{len(t.claims)} | {format_duration(t.wall_time_s)} |"
+        )
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+@dataclass
+class Summary:
+    """What one invocation did."""
+
+    ran: list[dict[str, Any]] = field(default_factory=list)
+    reused: int = 0
+    tables: list[TableResult] = field(default_factory=list)
+    written: list[Path] = field(default_factory=list)
+
+    @property
+    def failed(self) -> list[dict[str, Any]]:
+        return [r for r in self.ran if r["status"] != "done"]
+
+
+def reproduce(opts: Options, log: Callable[[str], None] = print) -> Summary:
+    """Plan, run what is missing, collect and render; see the module docstring."""
+    t0 = time.time()
+    specs = load_specs(opts.specs_dir)
+    todo, done = plan(specs, opts)
+    summary = Summary(reused=len(done))
+    log(f"reproduce: profile {opts.profile}, seeds {list(opts.seeds)}: {len(todo)} run(s) to do, {len(done)} reused")
+    if opts.dry_run:
+        for job in todo:
+            log(f"  {shlex.join(job.command)}")
+        return summary
+    if not opts.collect_only and todo:
+        summary.ran = run_jobs(todo, opts, log)
+    selected = opts.tables or tuple(specs)
+    out_dir = opts.results_dir / opts.profile
+    for t in selected:
+        table = collect_table(specs[t], opts.runs_dir, opts.profile, opts.seeds)
+        summary.tables.append(table)
+        summary.written += write_table(table, out_dir)
+    summary.written += write_routing_figures(specs, selected, opts)
+    summary.written.append(write_index(summary.tables, opts, time.time() - t0, out_dir / "README.md"))
+    log(f"reproduce: wrote {len(summary.written)} files under {out_dir} in {format_duration(time.time() - t0)}")
+    for f in summary.failed:
+        log(f"  FAILED {f['table']}/{f['row']}/seed{f['seed']}: {(f.get('reason') or '').splitlines()[0]}")
+    return summary
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if any(a in ("-h", "--help", "help") for a in argv):
+        print(__doc__)
+        return 0
+    summary = reproduce(parse_options(argv))
+    return 1 if summary.failed else 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

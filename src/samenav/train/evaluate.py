@@ -1,0 +1,183 @@
+"""Evaluation shared by validation during training, the end-of-training evaluation and ``samenav.eval``.
+
+Predictions are produced in the standard submission format (so what is scored is exactly what is written to
+``submit_{task}_{split}.json``) and scored by ``samenav.metrics.evaluate``, the code behind ``samenav.score``.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Iterable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from samenav.data.episode import Episode
+from samenav.train.results import (
+    SCORE_METRIC,
+    atomic_write_json,
+    metric_key,
+    normalised_spl,
+    oracle_goal_progress,
+    selection_score,
+)
+from samenav.train.routing_stats import RoutingStats
+
+log = logging.getLogger(__name__)
+
+OBJECT_TASKS = frozenset({"reverie", "soon"})
+
+
+def submission_entry(
+    ep: Episode, trajectory: list[list], obj_id: str | None, direction: tuple[float, float] | None
+) -> dict[str, Any]:
+    """One prediction in the submission format (REVERIE/SOON add ``predObjId``; SOON its normalised direction)."""
+    entry: dict[str, Any] = {"instr_id": ep.instr_id, "trajectory": [[vp, float(h), float(e)] for vp, h, e in trajectory]}
+    if ep.task in OBJECT_TASKS:
+        entry["predObjId"] = obj_id
+    if ep.task == "soon" and direction is not None:
+        from samenav.metrics.navigation import soon_direction
+
+        h, e = soon_direction(*direction)
+        entry["obj_heading"], entry["obj_elevation"] = [h], [e]
+    return entry
+
+
+def policy_predictions(
+    policy: torch.nn.Module,
+    env: Any,
+    episodes: Sequence[Episode],
+    *,
+    max_steps: int | None,
+    graphs: Any,
+    routing: RoutingStats | None = None,
+) -> list[dict[str, Any]]:
+    """Greedy (argmax) rollout of one batch -> submission entries."""
+    from samenav.agent.rollout import rollout
+
+    out = rollout(policy, env, episodes, mode="argmax", max_steps=max_steps, graphs=graphs)
+    if routing is not None:
+        routing.add(out.routing, out.routing_active, out.task_ids)
+    return [
+        submission_entry(ep, traj, obj, d)
+        for ep, traj, obj, d in zip(episodes, out.trajectories, out.pred_obj_ids, out.pred_obj_directions)
+    ]
+
+
+def random_predictions(
+    env: Any, episodes: Sequence[Episode], *, max_steps: int, rng: np.random.Generator
+) -> list[dict[str, Any]]:
+    """The acceptance control: each step a uniformly random choice among the candidates and stop.
+
+    On stop (or at the step limit) the agent predicts a uniformly random object among those it sees.
+    """
+    obs = env.reset(episodes)
+    done = np.zeros(len(episodes), dtype=bool)
+    for step in range(max_steps):
+        targets: list[str | None] = []
+        for i, o in enumerate(obs):
+            if done[i]:
+                targets.append(None)
+                continue
+            choice = int(rng.integers(len(o.candidates) + 1))  # 0 = stop
+            last = step == max_steps - 1
+            if choice == 0 or last or not o.candidates:
+                done[i] = True
+                targets.append(None)
+            else:
+                targets.append(o.candidates[choice - 1].viewpoint)
+        if done.all():
+            break
+        obs = env.step(targets)
+    entries = []
+    for ep, o, traj in zip(episodes, obs, env.trajectories):
+        obj, direction = None, None
+        if o.obj_ids:
+            j = int(rng.integers(len(o.obj_ids)))
+            obj = o.obj_ids[j]
+            if o.obj_directions is not None:
+                direction = (float(o.obj_directions[j, 0]), float(o.obj_directions[j, 1]))
+        entries.append(submission_entry(ep, traj, obj, direction))
+    return entries
+
+
+def has_references(episodes: Sequence[Episode]) -> bool:
+    """Whether a split can be scored (test splits of real data have no paths or goals)."""
+    return bool(episodes) and all(ep.path or ep.goal_vps for ep in episodes)
+
+
+def score_split(
+    split: str, task: str, episodes: Sequence[Episode], predictions: Iterable[Mapping[str, Any]], graphs: Any
+) -> tuple[dict[str, float], float]:
+    """Flat ``split/task/metric`` numbers and the task's normalised SPL (selection score contribution)."""
+    from samenav.metrics import evaluate
+
+    metrics = evaluate(task, episodes, list(predictions), graphs)
+    oracle = oracle_goal_progress(episodes, graphs) if task == "cvdn" else None
+    flat = {metric_key(split, task, k): float(v) for k, v in metrics.items()}
+    return flat, normalised_spl(task, metrics, oracle)
+
+
+def add_scores(metrics: dict[str, float], per_split: Mapping[str, Mapping[str, float]]) -> dict[str, float]:
+    """Add ``{split}/score`` (mean normalised SPL) and ``{split}/{task}/nspl`` to ``metrics``."""
+    for split, per_task in per_split.items():
+        for task, value in per_task.items():
+            metrics[metric_key(split, task, "nspl")] = float(value)
+        metrics[f"{split}/{SCORE_METRIC}"] = selection_score(per_task)
+    return metrics
+
+
+def evaluate_all(
+    predict: Any,
+    datamodule: Any,
+    *,
+    tasks: Sequence[str],
+    splits: Sequence[str],
+    batch_size: int,
+    max_steps: Mapping[str, int | None],
+    out_dir: str | Path | None,
+    timings: dict[str, float] | None = None,
+) -> dict[str, float]:
+    """Run ``predict(env, episodes, max_steps)`` on every task and split; write submissions; return metrics.
+
+    Splits without references (a real test split) get a submission file and no metrics. ``timings`` receives
+    episodes per second per ``split/task`` (kept out of the metrics: they are not scores).
+    """
+    res = datamodule.resources
+    metrics: dict[str, float] = {}
+    per_split: dict[str, dict[str, float]] = {}
+    for split in splits:
+        for task in tasks:
+            episodes = datamodule.episodes(task, split, required=split != "test")
+            if not episodes:
+                continue
+            start = time.perf_counter()
+            env = res.env(task)
+            preds: list[dict[str, Any]] = []
+            for lo in range(0, len(episodes), batch_size):
+                preds.extend(predict(env, episodes[lo : lo + batch_size], max_steps.get(task)))
+            elapsed = time.perf_counter() - start
+            if out_dir is not None:
+                atomic_write_json(Path(out_dir) / f"submit_{task}_{split}.json", preds)
+            if has_references(episodes):
+                flat, nspl = score_split(split, task, episodes, preds, res.graphs)
+                metrics.update(flat)
+                per_split.setdefault(split, {})[task] = nspl
+            if timings is not None:
+                timings[f"{split}/{task}"] = len(episodes) / max(elapsed, 1e-9)
+            log.info("%s %s: %d episodes in %.1f s", split, task, len(episodes), elapsed)
+    return add_scores(metrics, per_split)
+
+
+__all__ = [
+    "add_scores",
+    "evaluate_all",
+    "has_references",
+    "policy_predictions",
+    "random_predictions",
+    "score_split",
+    "submission_entry",
+]

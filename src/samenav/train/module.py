@@ -1,0 +1,211 @@
+"""The LightningModule: DAgger / imitation / sample-only training of the SAME policy, argmax validation.
+
+One training step = one batch of Episodes (one task, or mixed) run as up to two rollouts in the batched env:
+teacher forcing along the reference path (weight ``algo.teacher_weight``, 0.2 for DAgger) and a rollout that
+samples its actions with "spl" expert labels (``algo.sample_weight``, 1.0). Per rollout the loss is navigation
+CE + ``algo.obj_weight`` x object-grounding CE; the MoE balance loss (mean over the rollouts run) is added with
+``balance_coef`` (paper: L = L_DAgger + lambda L_balance).
+
+Determinism: every training step reseeds torch / numpy / random from (seed, global step, rank), so a step's
+dropout masks and sampled actions do not depend on what ran before it (validation, a restart). Together with the
+step-derived batch schedule and the optimizer state in the checkpoint this makes ``ckpt_path=last`` continue
+exactly as the uninterrupted run would.
+
+The environment comes from the datamodule (``NavResources``), see ``samenav.data.datamodule``.
+"""
+
+from __future__ import annotations
+
+import logging
+import random
+from collections import defaultdict
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import lightning as L
+import numpy as np
+import torch
+from hydra.utils import instantiate
+from omegaconf import DictConfig, OmegaConf
+
+from samenav.data.episode import Episode
+from samenav.train.evaluate import policy_predictions, score_split
+from samenav.train.results import SCORE_METRIC, selection_score
+from samenav.train.routing_stats import RoutingStats
+
+log = logging.getLogger(__name__)
+
+
+def _plain(cfg: Any) -> Any:
+    """Resolved plain containers (checkpoints must not hold interpolations into a config they no longer have)."""
+    if isinstance(cfg, DictConfig):
+        return OmegaConf.to_container(cfg, resolve=True)
+    return dict(cfg) if isinstance(cfg, Mapping) else cfg
+
+
+def step_seed(seed: int, step: int, rank: int) -> int:
+    return int(np.random.SeedSequence([int(seed), int(step), int(rank)]).generate_state(1)[0])
+
+
+def build_policy(model: Mapping[str, Any], moe: Mapping[str, Any] | None) -> torch.nn.Module:
+    return instantiate(dict(model), moe=None if moe is None else dict(moe), _convert_="all")
+
+
+class NavLightningModule(L.LightningModule):
+    """SAME policy + training algorithm.
+
+    Args:
+        model: the ``model`` config node (``_target_`` SAMEPolicy and its sizes).
+        moe: the ``moe`` config node (routing, position, experts, top-k, balance_coef).
+        algo: ``teacher_weight``, ``sample_weight``, ``obj_weight`` (``conf/algo``).
+        optim: AdamW ``lr``, ``weight_decay``, ``betas``.
+        tasks: per-task settings (``conf/task``): ``max_steps_train``, ``max_steps_eval``.
+        seed: the run's seed (per-step reseeding).
+        init_from: optional checkpoint to initialise the policy from (DUET / ScaleVLN / SAME / samenav).
+        init_source: its format (``duet``, ``scalevln``, ``same``, ``samenav``).
+    """
+
+    def __init__(
+        self,
+        model: Mapping[str, Any],
+        moe: Mapping[str, Any] | None,
+        algo: Mapping[str, Any],
+        optim: Mapping[str, Any],
+        tasks: Mapping[str, Mapping[str, Any]],
+        seed: int = 0,
+        init_from: str | None = None,
+        init_source: str = "duet",
+    ) -> None:
+        super().__init__()
+        model, moe, algo, optim, tasks = map(_plain, (model, moe, algo, optim, tasks))
+        self.save_hyperparameters(
+            {"model": model, "moe": moe, "algo": algo, "optim": optim, "tasks": tasks, "seed": int(seed)}
+        )
+        self.policy = build_policy(model, moe)
+        if init_from:
+            from samenav.models.weights import load_checkpoint
+
+            report = load_checkpoint(self.policy, init_from, source=init_source)
+            log.info("initialised from %s: %s", init_from, report.summary() if hasattr(report, "summary") else report)
+        self.algo = {"teacher_weight": 0.2, "sample_weight": 1.0, "obj_weight": 1.0, **algo}
+        if self.algo["teacher_weight"] <= 0 and self.algo["sample_weight"] <= 0:
+            raise ValueError("algo: teacher_weight and sample_weight cannot both be 0")
+        self.balance_coef = float((moe or {}).get("balance_coef", 0.0))
+        self.task_cfg = tasks
+        self.seed = int(seed)
+        self.last_batch: dict[str, Any] = {}
+        self._val_preds: dict[int, list[dict[str, Any]]] = defaultdict(list)
+        self.routing_train = RoutingStats()
+        self.routing_val = RoutingStats()
+
+    # -- helpers ---------------------------------------------------------------------------------------------
+    @property
+    def resources(self) -> Any:
+        return self.trainer.datamodule.resources
+
+    def max_steps(self, task: str, train: bool) -> int | None:
+        cfg = self.task_cfg.get(task, {})
+        value = cfg.get("max_steps_train" if train else "max_steps_eval")
+        return None if value is None else int(value)
+
+    def _budget(self, episodes: Sequence[Episode], train: bool) -> int | None:
+        """One task: its configured budget; a mixed batch: None, i.e. each element keeps its task's default."""
+        tasks = {ep.task for ep in episodes}
+        return self.max_steps(next(iter(tasks)), train) if len(tasks) == 1 else None
+
+    # -- training --------------------------------------------------------------------------------------------
+    def on_train_batch_start(self, batch: Any, batch_idx: int) -> None:
+        s = step_seed(self.seed, self.global_step, self.global_rank)
+        torch.manual_seed(s)
+        np.random.seed(s % 2**32)
+        random.seed(s)
+
+    def training_step(self, batch: list[Episode], batch_idx: int) -> torch.Tensor:
+        from samenav.agent.rollout import rollout
+
+        tasks = sorted({ep.task for ep in batch})
+        task = tasks[0] if len(tasks) == 1 else "mix"
+        env = self.resources.env(batch[0].task)
+        budget = self._budget(batch, train=True)
+        loss = torch.zeros((), device=self.device)
+        parts: dict[str, float] = {}
+        balances = []
+        for mode, weight in (("teacher", self.algo["teacher_weight"]), ("sample", self.algo["sample_weight"])):
+            if weight <= 0:
+                continue
+            out = rollout(self.policy, env, batch, mode=mode, max_steps=budget, graphs=self.resources.graphs)
+            loss = loss + weight * (out.nav_loss + self.algo["obj_weight"] * out.obj_loss)
+            balances.append(out.balance_loss)
+            parts[f"{mode}_nav"] = float(out.nav_loss.detach())
+            parts[f"{mode}_obj"] = float(out.obj_loss.detach())
+            self.routing_train.add(out.routing, out.routing_active, out.task_ids)
+        balance = torch.stack(balances).mean()
+        loss = loss + self.balance_coef * balance
+        parts["balance"] = float(balance.detach())
+        self.last_batch = {"step": self.global_step, "task": task, "parts": parts}
+        n = len(batch)
+        self.log("train/loss", loss.detach(), prog_bar=True, batch_size=n)
+        for name, value in parts.items():
+            self.log(f"train/{name}", value, batch_size=n)
+        if task != "mix":
+            self.log(f"train/{task}/loss", loss.detach(), batch_size=n)
+        return loss
+
+    def configure_optimizers(self) -> torch.optim.Optimizer:
+        opt = self.hparams["optim"]
+        return torch.optim.AdamW(
+            self.policy.parameters(),
+            lr=float(opt.get("lr", 1e-5)),
+            weight_decay=float(opt.get("weight_decay", 0.0)),
+            betas=tuple(opt.get("betas", (0.9, 0.999))),
+        )
+
+    # -- validation ------------------------------------------------------------------------------------------
+    def on_validation_epoch_start(self) -> None:
+        self._val_preds.clear()
+        self.routing_val = RoutingStats()
+
+    def validation_step(self, batch: list[Episode], batch_idx: int, dataloader_idx: int = 0) -> None:
+        task = batch[0].task
+        preds = policy_predictions(
+            self.policy,
+            self.resources.env(task),
+            batch,
+            max_steps=self.max_steps(task, train=False),
+            graphs=self.resources.graphs,
+            routing=None if self.trainer.sanity_checking else self.routing_val,
+        )
+        self._val_preds[dataloader_idx].extend(preds)
+
+    def _gather(self, obj: Any) -> list[Any]:
+        if self.trainer.world_size == 1 or not torch.distributed.is_initialized():
+            return [obj]
+        out: list[Any] = [None] * self.trainer.world_size
+        torch.distributed.all_gather_object(out, obj)
+        return out
+
+    def on_validation_epoch_end(self) -> None:
+        if self.trainer.sanity_checking:
+            return
+        dm = self.trainer.datamodule
+        gathered = self._gather(dict(self._val_preds))
+        stats = self._gather(self.routing_val)
+        merged = RoutingStats()
+        for s in stats:
+            merged.merge(s)
+        self.routing_val = merged
+        per_split: dict[str, dict[str, float]] = defaultdict(dict)
+        for i, (split, task, episodes) in enumerate(dm.val_sets):
+            preds = [p for part in gathered for p in part.get(i, [])]
+            flat, nspl = score_split(split, task, episodes, preds, self.resources.graphs)
+            per_split[split][task] = nspl
+            for key, value in flat.items():
+                if not key.endswith(("/num_episodes", "/missing")):
+                    self.log(key, value, rank_zero_only=False, sync_dist=False)
+            self.log(f"{split}/{task}/nspl", nspl)
+        for split, per_task in per_split.items():
+            self.log(f"{split}/{SCORE_METRIC}", selection_score(per_task), prog_bar=split == "val_unseen")
+        self._val_preds.clear()
+
+
+__all__ = ["NavLightningModule", "build_policy", "step_seed"]
