@@ -73,6 +73,22 @@ def test_multi_hop_step_records_every_edge_and_backtracks(env):
     assert env.viewpoints == ["F", "C"]
 
 
+def test_after_a_move_the_agent_faces_the_view_it_saw_the_target_in(env):
+    # S1 is 2 m below S0 and 0.5 m north: seen in view 0 (heading 0, 30 deg down), so DUET's newEpisode puts the
+    # agent there at heading 0, elevation -30 deg; angles are then relative to that view
+    env.reset([episode("stairs", "S0", heading=PI / 2)])
+    (obs,) = env.step(["S1"])
+    assert env.trajectories[0][-1] == ["S1", 0.0, -PI / 6]
+    assert (obs.heading, obs.elevation) == (0.0, -PI / 6)
+    (back,) = obs.candidates  # S0 seen from S1: 2 m up, 0.5 m south
+    assert back.viewpoint == "S0" and back.point_id == 30  # heading 180 deg, upper row
+    assert back.rel_heading == pytest.approx(-PI) and back.rel_elevation == pytest.approx(math.atan2(2, 0.5) + PI / 6)
+    np.testing.assert_allclose(obs.view_angles[0], [0, 1, 0, 1], atol=1e-7)  # view 0 is straight ahead now
+    np.testing.assert_allclose(obs.view_angles[12], [0, 1, 0.5, math.sqrt(3) / 2], atol=1e-7)  # 30 deg above it
+    env.step(["S0"])
+    assert env.trajectories[0][-1] == ["S0", PI, PI / 6]  # S0 was in view 30 from S1
+
+
 def test_stopped_elements_reuse_their_observation(env):
     first = env.reset([episode("house", "A")])
     assert env.step([None])[0] is first[0]
@@ -105,11 +121,17 @@ def test_bad_episodes_and_targets(env):
         env.reset([episode("house", "Z")])
     with pytest.raises(KeyError, match="scan 'mars'"):
         env.reset([episode("mars", "A")])
-    env.reset([episode("house", "A")])
-    with pytest.raises(ValueError, match="unreachable"):
-        env.step(["G"])
-    with pytest.raises(ValueError, match="2 targets for a batch of 1"):
-        env.step(["B", "C"])
+    env.reset([episode("house", "A"), episode("house", "C")])
+    with pytest.raises(ValueError, match=r"element 1 \(episode house_C\): target viewpoint 'G' is unreachable"):
+        env.step(["B", "G"])
+    with pytest.raises(KeyError, match=r"element 0 \(episode house_A\): target viewpoint 'Z' is not in scan house"):
+        env.step(["Z", "D"])
+    with pytest.raises(KeyError, match="'X' is not in scan house"):  # excluded viewpoints are no nodes
+        env.step([None, "X"])
+    # a rejected step moves nobody: every target is checked first
+    assert env.viewpoints == ["A", "C"] and env.trajectories == [[["A", 0.0, 0.0]], [["C", 0.0, 0.0]]]
+    with pytest.raises(ValueError, match="1 targets for a batch of 2"):
+        env.step(["B"])
 
 
 def test_validate_trajectory(conn_dir):

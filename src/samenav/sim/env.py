@@ -147,9 +147,10 @@ class NavBatchEnv:
         objects: an ObjectStore used for every episode, or a mapping task name -> ObjectStore (e.g. REVERIE and SOON
             have different object files); episodes of other tasks get ``obj_feats=None``.
         angle_feat_size: A of the angle features.
-        discrete_heading: MatterSim's discretised mode (default): headings snap to the 12 view headings, so after a
-            move the agent faces the view (pointId) in which it saw the viewpoint it moved to, as in DUET.
-            False keeps the exact heading of the last traversed edge.
+        discrete_heading: MatterSim's discretised mode (default): headings snap to the 12 view headings, and after a
+            move the agent faces the view (pointId) in which it saw the viewpoint it moved to, that view's elevation
+            (-30, 0 or +30 deg) included, as DUET's ``make_equiv_action`` does. False keeps the exact heading and
+            elevation of the last traversed edge.
     """
 
     def __init__(
@@ -170,6 +171,7 @@ class NavBatchEnv:
         self.trajectories: list[list[list]] = []
         self._node: list[int] = []
         self._heading: list[float] = []
+        self._elevation: list[float] = []
         self._obs: list[Observation] = []
 
     @property
@@ -191,7 +193,7 @@ class NavBatchEnv:
     def reset(self, episodes: Sequence[Episode]) -> list[Observation]:
         """Place each episode's agent at its start viewpoint and heading (elevation 0)."""
         self.episodes = list(episodes)
-        self._node, self._heading, self.trajectories = [], [], []
+        self._node, self._heading, self._elevation, self.trajectories = [], [], [], []
         for ep in self.episodes:
             if ep.scan not in self.graphs:
                 raise KeyError(f"episode {ep.instr_id}: scan {ep.scan!r} has no navigation graph")
@@ -201,6 +203,7 @@ class NavBatchEnv:
             heading = float(geo.snap_heading(ep.heading)) if self.discrete_heading else float(ep.heading % (2 * np.pi))
             self._node.append(graph.index[ep.start_vp])
             self._heading.append(heading)
+            self._elevation.append(0.0)
             self.trajectories.append([[ep.start_vp, heading, 0.0]])
         self._obs = [self._observe(i) for i in range(self.batch_size)]
         return list(self._obs)
@@ -209,32 +212,49 @@ class NavBatchEnv:
         """Move each element along the shortest path to ``targets[i]`` (any viewpoint of its scan); None stays."""
         if len(targets) != self.batch_size:
             raise ValueError(f"step got {len(targets)} targets for a batch of {self.batch_size}")
-        for i, target in enumerate(targets):
-            if target is None:
+        # every target is checked before any element moves, so a bad one leaves the batch (and its trajectories) intact
+        paths = [None if target is None else self._path_to(i, target) for i, target in enumerate(targets)]
+        for i, path in enumerate(paths):
+            if path is None or len(path) == 1:
                 continue
             scan = self.episodes[i].scan
             graph = self.graphs[scan]
-            path = graph.path_indices(self._node[i], target)
-            if len(path) == 1:
-                continue
             traj = self.trajectories[i]
             for a, b in itertools.pairwise(path):
                 table = self.candidates_of(scan, a)
                 k = table.slot[b]
-                heading = geo.view_heading(table.point_ids[k]) if self.discrete_heading else table.headings[k]
-                traj.append([graph.viewpoints[b], float(heading), 0.0])
-            self._node[i], self._heading[i] = path[-1], traj[-1][1]
+                if self.discrete_heading:
+                    heading, elevation = geo.view_heading(table.point_ids[k]), geo.view_elevation(table.point_ids[k])
+                else:
+                    heading, elevation = table.headings[k], table.elevations[k]
+                traj.append([graph.viewpoints[b], float(heading), float(elevation)])
+            self._node[i], self._heading[i], self._elevation[i] = path[-1], traj[-1][1], traj[-1][2]
             self._obs[i] = self._observe(i)
         return list(self._obs)
 
+    def _path_to(self, i: int, target: str) -> list[int]:
+        ep = self.episodes[i]
+        graph = self.graphs[ep.scan]
+        if target not in graph.index:
+            raise KeyError(
+                f"step: element {i} (episode {ep.instr_id}): target viewpoint {target!r} is not in scan {ep.scan}"
+            )
+        if graph.next_hop[self._node[i], graph.index[target]] < 0:
+            raise ValueError(
+                f"step: element {i} (episode {ep.instr_id}): target viewpoint {target!r} is unreachable from "
+                f"{graph.viewpoints[self._node[i]]!r} in scan {ep.scan}"
+            )
+        return graph.path_indices(self._node[i], target)
+
     def _observe(self, i: int) -> Observation:
-        ep, node, heading = self.episodes[i], self._node[i], self._heading[i]
+        ep, node, heading, elevation = self.episodes[i], self._node[i], self._heading[i], self._elevation[i]
         graph = self.graphs[ep.scan]
         vp = graph.viewpoints[node]
         table = self.candidates_of(ep.scan, node)
         rel_h = geo.wrap_angle(table.headings - heading).tolist()
+        rel_e = (table.elevations - elevation).tolist()
         candidates = [
-            Candidate(table.viewpoints[k], int(table.point_ids[k]), rel_h[k], float(table.elevations[k]),
+            Candidate(table.viewpoints[k], int(table.point_ids[k]), rel_h[k], rel_e[k],
                       float(table.distances[k]), table.positions[k])
             for k in range(len(rel_h))
         ]  # fmt: skip
@@ -242,16 +262,16 @@ class NavBatchEnv:
             scan=ep.scan,
             viewpoint=vp,
             heading=heading,
-            elevation=0.0,
+            elevation=elevation,
             position=graph.positions[node],
             view_feats=self.views[ep.scan, vp],
-            view_angles=_view_angles(heading, 0.0, self.angle_feat_size),
+            view_angles=_view_angles(heading, elevation, self.angle_feat_size),
             candidates=candidates,
         )
         store = self.objects.get(ep.task) if isinstance(self.objects, Mapping) else self.objects
         if store is not None:
             objs = store[ep.scan, vp]
             obs.obj_feats, obs.obj_boxes, obs.obj_ids = objs.feats, objs.boxes, objs.ids
-            obs.obj_angles = objs.angles(heading, 0.0, self.angle_feat_size)
+            obs.obj_angles = objs.angles(heading, elevation, self.angle_feat_size)
             obs.obj_directions = objs.directions
         return obs
