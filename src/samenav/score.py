@@ -39,6 +39,11 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         choices=["reference", "shortest"],
         help="SPL's L: reference path length (DUET) or d(start, goal) (official R2R); default: each task's evaluation",
     )
+    parser.add_argument(
+        "--soon-raw-polygon",
+        action="store_true",
+        help="SOON detection on the raw normalised polygon as DUET tests it (wrong for boxes straddling heading 0)",
+    )
     return parser.parse_args(argv)
 
 
@@ -63,7 +68,9 @@ def score(args: argparse.Namespace) -> dict[str, float]:
     episodes = read_episodes(args.task, args.split, layout, annotations=annotations, bboxes=args.bboxes, graphs=graphs)
     preds = load_predictions(args.preds)
     try:
-        return evaluate(args.task, episodes, preds, graphs, spl_length=args.spl_length)
+        return evaluate(
+            args.task, episodes, preds, graphs, spl_length=args.spl_length, soon_wrap_heading=not args.soon_raw_polygon
+        )
     except SubmissionError as err:
         raise ScoreError(f"{args.preds}: {err}") from None
     except USER_ERRORS as err:  # an episode that cannot be scored

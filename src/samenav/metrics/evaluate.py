@@ -285,7 +285,7 @@ def score_predictions(
             try:
                 path = validate_trajectory(graph, pred.trajectory, start=ep.start_vp)
             except TrajectoryError as err:
-                raise SubmissionError(f"prediction {instr_id}: {err}") from None
+                raise SubmissionError(f"prediction {instr_id}: field 'trajectory': {err}") from None
         scores = score_episode(
             task, ep, path, graph,
             pred_obj_id=pred.pred_obj_id if pred else None, direction=pred.direction if pred else None,
