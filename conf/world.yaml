@@ -1,0 +1,11 @@
+# python -m samenav.world preset=tiny|small|paper out=DIR seed=N [world.KEY=VALUE ...]
+# `preset` names conf/world/{preset}.yaml; world.KEY=VALUE overrides one of its fields (house.spacing, houses.train,
+# camera.feature_dim, episodes.r2r.train, ...).
+preset: small
+out: data/world
+seed: 0
+world: {}
+hydra:
+  output_subdir: null
+  run:
+    dir: .

@@ -1,0 +1,185 @@
+"""``generate``: houses -> connectivity, features and every task's annotation files under one data root.
+
+Houses are built one at a time (memory stays bounded by one house plus the annotation records) in a fixed order:
+training houses (which also hold val_seen), then the held-out val_unseen and test houses. Every random stream is
+seeded from ``(seed, house index, ...)``, and the writers are byte-deterministic, so a seed fixes every byte.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import time
+from collections import defaultdict
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from samenav.data.layout import DataLayout
+from samenav.world.camera import Camera, VisualVocabulary
+from samenav.world.config import HOUSE_SPLITS, WorldConfig, load_preset, to_config
+from samenav.world.episodes.common import Encoder, HouseContext, quota
+from samenav.world.episodes.cvdn import cvdn_records
+from samenav.world.episodes.objnav import objnav_scene
+from samenav.world.episodes.r2r import r2r_ce_episodes, r2r_records, scalevln_records
+from samenav.world.episodes.reverie import reverie_records
+from samenav.world.episodes.rxr import rxr_records
+from samenav.world.episodes.soon import soon_records
+from samenav.world.graph import HouseGraph
+from samenav.world.house import House, build_house
+from samenav.world.objects import place_objects
+from samenav.world.writers.annotations import vlnce_vocab, write_json, write_jsonl, write_vlnce
+from samenav.world.writers.connectivity import write_connectivity, write_scans
+from samenav.world.writers.features import ObjectFeatureWriter, ViewFeatureWriter
+
+log = logging.getLogger(__name__)
+
+# Episode splits held by each house split: val_seen uses new paths in the training houses.
+EPISODE_SPLITS: Mapping[str, tuple[str, ...]] = {"train": ("train", "val_seen"), "val_unseen": ("val_unseen",),
+                                                 "test": ("test",)}  # fmt: skip
+MANIFEST = "world.json"
+
+
+def make_house(cfg: WorldConfig, seed: int, index: int, split: str) -> House:
+    rng = np.random.default_rng([seed, index, 0])
+    weights = np.asarray(cfg.house.floor_weights, dtype=float)
+    floors = 1 + int(rng.choice(len(weights), p=weights / weights.sum()))
+    house = build_house(rng, cfg.house, index=index, split=split, floors=floors)
+    place_objects(rng, house, cfg.objects)
+    return house
+
+
+class _Annotations:
+    """Records per (task, split) with global id counters, written at the end."""
+
+    def __init__(self) -> None:
+        self.records: dict[tuple[str, str], list[Any]] = defaultdict(list)
+        self.objnav: dict[str, dict[str, list[Any]]] = defaultdict(dict)  # split -> scan -> scene file
+        self.next_id: dict[str, int] = defaultdict(int)
+        self.games = 0
+
+    def add(self, task: str, split: str, recs: list[Any]) -> list[Any]:
+        self.records[(task, split)].extend(recs)
+        self.next_id[task] += len(recs)
+        return recs
+
+
+def _house_episodes(ctx: HouseContext, cfg: WorldConfig, ann: _Annotations, share: dict[str, tuple[int, int]]) -> None:
+    """All tasks' records of one house. ``share[split] = (house position in its split, houses in the split)``."""
+    per = cfg.instructions_per_path
+    for split in EPISODE_SPLITS[ctx.house.split]:
+        i, n = share[split]
+
+        def count(task: str, split: str = split, i: int = i, n: int = n) -> int:
+            return quota(cfg.count(task, split), n, i)
+
+        r2r = ann.add("r2r", split, r2r_records(ctx, count("r2r"), split, ann.next_id["r2r"], per.get("r2r", 3)))
+        ce = r2r_ce_episodes(ctx, r2r[: count("r2r_ce")], ann.next_id["r2r_ce"])
+        ann.add("r2r_ce", split, ce)
+        ann.add("reverie", split,
+                reverie_records(ctx, count("reverie"), split, ann.next_id["reverie"], per.get("reverie", 3)))
+        ann.add("soon", split, soon_records(ctx, count("soon"), split, ann.next_id["soon"], per.get("soon", 3),
+                                            cfg.camera.soon_max_objects))
+        ann.add("rxr_en", split, rxr_records(ctx, count("rxr_en"), split, ann.next_id["rxr_en"],
+                                             cfg.rxr_hindi_fraction))
+        cvdn = ann.add("cvdn", split, cvdn_records(ctx, count("cvdn"), split, ann.next_id["cvdn"], ann.games))
+        ann.games += len({r["game_idx"] for r in cvdn})
+        scene = objnav_scene(ctx, count("objnav"), split, 0)
+        if scene:
+            ann.objnav[split][ctx.house.scan] = scene
+        if split == "train":
+            ann.add("scalevln", split, scalevln_records(ctx, count("scalevln"), ann.next_id["scalevln"]))  # fmt: skip
+
+
+def _write_annotations(layout: DataLayout, ann: _Annotations) -> dict[str, dict[str, int]]:
+    counts: dict[str, dict[str, int]] = defaultdict(dict)
+    ce_vocab = vlnce_vocab(ep["instruction"]["instruction_text"] for (t, _), eps in sorted(ann.records.items())
+                           if t == "r2r_ce" for ep in eps)  # fmt: skip
+    for (task, split), recs in sorted(ann.records.items()):
+        if not recs:
+            continue
+        path = layout.annotations(task, split)
+        if task in ("r2r", "reverie", "cvdn"):
+            write_json(path, recs)
+        elif task in ("soon", "rxr_en", "scalevln"):
+            write_jsonl(path, recs)
+        elif task == "r2r_ce":
+            write_vlnce(path, recs, ce_vocab)
+        counts[task][split] = len(recs)
+    for split, scenes in sorted(ann.objnav.items()):
+        folder = layout.annotations("objnav", split)
+        for scan, scene in scenes.items():
+            write_json(folder / f"{scan}.json", scene)
+        counts["objnav"][split] = sum(len(s) - 1 for s in scenes.values())
+    return {t: dict(sorted(s.items())) for t, s in sorted(counts.items())}
+
+
+def write_world(cfg: WorldConfig, out: Path, seed: int = 0) -> Path:
+    """Generate the world described by ``cfg`` into ``out`` (created if needed); returns the data root."""
+    start = time.perf_counter()
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    layout = DataLayout(out)
+    vocab = VisualVocabulary(cfg.camera.feature_dim, cfg.camera.vocab_seed)
+    encoder = Encoder()
+    ann = _Annotations()
+    bboxes: dict[str, dict] = {}
+    scans: list[str] = []
+    houses_by_split: dict[str, list[str]] = {}
+    index = 0
+    with (
+        ViewFeatureWriter(layout.path("view_features"), cfg.camera.compression) as views,
+        ObjectFeatureWriter(layout.object_features("reverie"), "reverie", cfg.camera.reverie_max_objects) as rv_objs,
+        ObjectFeatureWriter(layout.object_features("soon"), "soon", cfg.camera.soon_max_objects) as soon_objs,
+    ):
+        for split in HOUSE_SPLITS:
+            n = cfg.houses[split]
+            houses_by_split[split] = []
+            for i in range(n):
+                house = make_house(cfg, seed, index, split)
+                index += 1
+                camera = Camera(house, vocab, cfg.camera, np.random.default_rng([seed, house.index, 1]))
+                ctx = HouseContext(house, HouseGraph(house), camera, encoder, seed, cfg.max_tokens)
+                write_connectivity(layout.connectivity, house)
+                views.write_house(camera)
+                rv_objs.write_house(camera)
+                soon_objs.write_house(camera)
+                for v, vp in enumerate(house.vp_ids):
+                    bboxes[f"{house.scan}_{vp}"] = camera.bbox_entries(v)
+                _house_episodes(ctx, cfg, ann, {s: (i, n) for s in EPISODE_SPLITS[split]})
+                scans.append(house.scan)
+                houses_by_split[split].append(house.scan)
+                log.info("house %d (%s): %s, %d viewpoints, %d objects", house.index, split, house.scan,
+                         house.num_viewpoints, len(house.objects))  # fmt: skip
+    write_scans(layout.connectivity, scans)
+    write_json(layout.path("reverie_bboxes"), bboxes)
+    counts = _write_annotations(layout, ann)
+    manifest = {"preset": cfg.name, "seed": seed, "houses": houses_by_split, "episodes": counts}
+    write_json(out / MANIFEST, manifest)
+    log.info("world %s (seed %d) written to %s in %.1f s", cfg.name, seed, out, time.perf_counter() - start)
+    return out
+
+
+def generate(preset: str | WorldConfig | Mapping[str, Any], out: str | Path, seed: int = 0,
+             overrides: Mapping[str, Any] | None = None) -> Path:  # fmt: skip
+    """Write the procedural world ``preset`` (``conf/world/{preset}.yaml``) under ``out``; returns the data root.
+
+    ``overrides`` are dotted preset keys (``{"houses.train": 8, "camera.feature_dim": 768}``); unknown presets or
+    keys raise with the list of valid ones. Same preset, overrides and seed -> byte-identical files.
+    """
+    if isinstance(preset, str):
+        cfg = load_preset(preset, overrides)
+    else:
+        if overrides:
+            raise ValueError("overrides apply to a preset name; pass them inside the config mapping instead")
+        cfg = to_config(preset)
+    return write_world(cfg, Path(out), int(seed))
+
+
+def read_manifest(root: Path) -> dict[str, Any]:
+    path = Path(root) / MANIFEST
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: not a generated world (no {MANIFEST})")
+    return json.loads(path.read_text())

@@ -1,0 +1,91 @@
+"""ObjectNav scene files: category-only goals and exploratory demonstrations (~20 viewpoints, like Habitat-Web).
+
+The goal viewpoints of a category are all viewpoints from which an instance of it is visible (within 3 m, in some
+view). A demonstration wanders first, as human demonstrators do: it goes to a detour viewpoint chosen so the whole
+walk has about the drawn length (8-32 viewpoints), then to the nearest goal, and ends at the first goal viewpoint
+it reaches. Training demonstrations longer than 25 viewpoints are the reader's to replace by a shortest path.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from samenav.world.catalog import OBJNAV_CATEGORIES
+from samenav.world.episodes.common import HouseContext, random_heading
+
+START_EDGES = (3, 14)
+DEMO_LEN = (8, 32)
+
+
+def category_goals(ctx: HouseContext) -> dict[str, list[int]]:
+    """ObjectNav category -> sorted viewpoints that see an instance of it (categories with none are absent)."""
+    out: dict[str, set[int]] = {}
+    for o in ctx.house.objects:
+        if o.category in OBJNAV_CATEGORIES and ctx.obj2vps.get(o.oid):
+            out.setdefault(o.category, set()).update(ctx.obj2vps[o.oid])
+    return {c: sorted(v) for c, v in sorted(out.items())}
+
+
+def goal_table(ctx: HouseContext, goals: dict[str, list[int]]) -> dict[str, list[dict[str, Any]]]:
+    """Element 0 of the scene file: ``{scan}.glb_{category}`` -> one entry per instance (the union in each)."""
+    table: dict[str, list[dict[str, Any]]] = {}
+    for category, vps in goals.items():
+        union = ctx.vps(vps)
+        entries = []
+        for o in ctx.house.objects:
+            if o.category == category and ctx.obj2vps.get(o.oid):
+                entries.append({"object_id": o.oid, "object_category": category,
+                                "position": [round(float(c), 4) for c in o.position],
+                                "observation_viewpoint_ids": ctx.vps(sorted(ctx.obj2vps[o.oid])),
+                                "all_observation_viewpoint_ids": union})  # fmt: skip
+        table[f"{ctx.house.scan}.glb_{category}"] = entries
+    return table
+
+
+def demonstration(ctx: HouseContext, rng: np.random.Generator, s: int, goals: list[int]) -> list[int]:
+    g = ctx.graph
+    length = int(rng.integers(DEMO_LEN[0], DEMO_LEN[1] + 1))
+    to_goal = g.hops[:, goals].min(axis=1)
+    total = g.hops[s] + to_goal  # edges of start -> w -> nearest goal
+    goal_set = set(goals)
+    gap = np.abs(total + 1 - length).astype(float)
+    gap[goals] = np.inf
+    cands = np.flatnonzero(gap == gap.min())
+    w = int(cands[int(rng.integers(len(cands)))])
+    walk = g.path(s, w) + g.path(w, goals[int(np.argmin(g.dist[w, goals]))])[1:]
+    for k, v in enumerate(walk):
+        if v in goal_set:
+            return walk[: k + 1]
+    return walk
+
+
+def objnav_scene(ctx: HouseContext, count: int, split: str, next_id: int) -> list[Any]:
+    """The scene file's JSON list: the goal table, then ``count`` episodes (empty if no category is visible)."""
+    rng = ctx.rng("objnav", split)
+    goals = category_goals(ctx)
+    if not goals or count <= 0:
+        return []
+    g = ctx.graph
+    cats = list(goals)
+    episodes: list[dict[str, Any]] = []
+    for _ in range(count * 4):
+        if len(episodes) >= count:
+            break
+        category = cats[int(rng.integers(len(cats)))]
+        vps = goals[category]
+        hops = g.hops[:, vps].min(axis=1)
+        starts = np.flatnonzero((hops >= START_EDGES[0]) & (hops <= START_EDGES[1]))
+        if len(starts) == 0:
+            continue
+        s = int(starts[int(rng.integers(len(starts)))])
+        demo = demonstration(ctx, rng, s, vps)
+        episodes.append({
+            "episode_id": next_id + len(episodes), "scene_id": f"mp3d/{ctx.house.scan}/{ctx.house.scan}.glb",
+            "goals_key": f"{ctx.house.scan}.glb_{category}", "object_category": category,
+            "heading": random_heading(rng), "path": ctx.vps(demo),
+        })  # fmt: skip
+    if not episodes:
+        return []
+    return [goal_table(ctx, goals), *episodes]

@@ -1,0 +1,65 @@
+"""``generate`` writes every task's files, byte-deterministically, with held-out houses for the unseen splits."""
+
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
+
+import pytest
+
+from samenav.data.layout import DataLayout
+from samenav.data.readers import read_episodes
+from samenav.sim.graph import Connectivity
+from samenav.world import generate
+from samenav.world.build import read_manifest
+
+TASKS = ("r2r", "rxr_en", "reverie", "soon", "cvdn", "objnav", "r2r_ce", "scalevln")
+
+
+def _hashes(root: Path) -> dict[str, str]:
+    return {str(p.relative_to(root)): hashlib.sha256(p.read_bytes()).hexdigest()
+            for p in sorted(root.rglob("*")) if p.is_file()}  # fmt: skip
+
+
+@pytest.mark.slow
+def test_same_seed_same_bytes(tiny_world: Path, tmp_path: Path) -> None:
+    again = generate("tiny", tmp_path / "again", seed=0)
+    assert _hashes(again) == _hashes(tiny_world)
+
+
+def test_every_file_of_the_layout_is_written(tiny_world: Path) -> None:
+    layout = DataLayout(tiny_world)
+    for name in ("view_features", "reverie_bboxes", "reverie_obj_features", "soon_obj_features"):
+        assert layout.path(name).is_file(), name
+    scans = (layout.connectivity / "scans.txt").read_text().split()
+    assert scans and all((layout.connectivity / f"{s}_connectivity.json").is_file() for s in scans)
+    for task in TASKS:
+        splits = ("train",) if task == "scalevln" else ("train", "val_seen", "val_unseen", "test")
+        for split in splits:
+            assert layout.annotations(task, split).exists(), f"{task}/{split}"
+
+
+def test_unseen_splits_use_held_out_houses(tiny_world: Path) -> None:
+    houses = read_manifest(tiny_world)["houses"]
+    train = set(houses["train"])
+    assert not train & set(houses["val_unseen"]) and not train & set(houses["test"])
+    assert not set(houses["val_unseen"]) & set(houses["test"])
+    layout = DataLayout(tiny_world)
+    graphs = Connectivity.load(layout.connectivity)
+    for task in ("r2r", "reverie", "soon", "cvdn", "objnav", "rxr_en"):
+        seen = {e.scan for e in read_episodes(task, "val_seen", layout, graphs=graphs)}
+        unseen = {e.scan for e in read_episodes(task, "val_unseen", layout, graphs=graphs)}
+        assert seen <= train, task
+        assert unseen and not unseen & train, task
+
+
+def test_unknown_preset_lists_the_valid_ones(tmp_path: Path) -> None:
+    with pytest.raises(ValueError, match=r"unknown world preset 'huge'.*paper, small, tiny"):
+        generate("huge", tmp_path)
+
+
+def test_unknown_option_lists_the_valid_ones(tmp_path: Path) -> None:
+    with pytest.raises(ValueError, match=r"unknown world option 'house.spacin'.*house.spacing"):
+        generate("tiny", tmp_path, overrides={"house.spacin": 2.0})
+    with pytest.raises(ValueError, match=r"episodes.r2q: unknown task; valid: r2r"):
+        generate("tiny", tmp_path, overrides={"episodes.r2q": {"train": 3}})
