@@ -17,27 +17,27 @@ groups:
 rows:
   - id: r2r
     label: "R2R"
-    overrides: [data=mix_r2r]
+    overrides: [data.train_tasks.reverie=0, data.train_tasks.objnav=0]
     zero_shot: [reverie, objnav]
     paper: [[14.33, 3.82, 67, 55], [19.61, 7.55, 39, 28], [15.30, 4.69, 55, 24]]
   - id: reverie
     label: "REVERIE"
-    overrides: [data=mix_reverie]
+    overrides: [data.train_tasks.r2r=0, data.train_tasks.objnav=0]
     zero_shot: [r2r, objnav]
     paper: [[17.55, 6.22, 42, 32], [17.91, 6.56, 41, 32], [10.46, 5.91, 43, 23]]
   - id: objnav
     label: "MP3D"
-    overrides: [data=mix_objnav]
+    overrides: [data.train_tasks.r2r=0, data.train_tasks.reverie=0]
     zero_shot: [r2r, reverie]
     paper: [[20.76, 8.55, 16, 9], [20.00, 10.11, 13, 9], [22.17, 3.67, 68, 29]]
   - id: r2r_objnav
     label: "R2R + MP3D"
-    overrides: [data=mix_r2r_objnav]
+    overrides: [data.train_tasks.reverie=0]
     zero_shot: [reverie]
     paper: [[14.03, 4.01, 64, 55], [15.22, 7.78, 38, 31], [25.91, 3.28, 72, 28]]
   - id: reverie_objnav
     label: "REVERIE + MP3D"
-    overrides: [data=mix_reverie_objnav]
+    overrides: [data.train_tasks.r2r=0]
     zero_shot: [r2r]
     paper: [[19.17, 7.13, 34, 26], [19.46, 6.24, 35, 26], [21.50, 3.29, 70, 33]]
   - id: all

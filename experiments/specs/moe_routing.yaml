@@ -6,7 +6,7 @@ row_header: "Routing condition"
 experiment: moe_routing
 notes:
   - "Ablation setup shared by Tables 2, 3, 6 and 7: multi-task tuning on R2R, REVERIE and ObjectNav (the three tasks these tables report), 8 experts top-2 on the visual query, DAgger, one task per batch, lambda = 0.8, VLN-pretrained initialisation. Its SAME row is one run, reused by the other three tables (the paper prints identical numbers there)."
-  - "'w/o Pretrain' changes only the initialisation: the paper starts from LXMERT instead of ScaleVLN weights; here it is `model.init=none` (random initialisation of everything the pretrained checkpoint would provide), so it differs from SAME only as far as the implemented initialisation allows. With no pretraining stage implemented yet, the gap is that between the profile's default initialisation and none."
+  - "'w/o Pretrain' changes only the initialisation: the paper starts from LXMERT instead of VLN-pretrained (ScaleVLN) weights. The pretraining stage (MLM + SAP) is not implemented here, so the row differs from SAME only as far as the implemented initialisation allows: no `init_from` checkpoint and a randomly initialised text encoder (`model.text_init=null`) instead of the profile's. With the `smoke` profile (tiny model, random init) the two rows have identical configurations; with `quick` (small model) SAME's text encoder starts from MiniLM; with `full` SAME can be given a ScaleVLN checkpoint through `init_from`."
 groups:
   - {label: "R2R (Val Unseen)", split: val_unseen, task: r2r, metrics: [tl, ne, sr, spl]}
   - {label: "REVERIE (Val Unseen)", split: val_unseen, task: reverie, metrics: [tl, ne, sr, spl]}
@@ -43,7 +43,7 @@ rows:
     paper: [[14.00, 2.89, 74.50, 64.66], [17.65, 5.66, 42.32, 33.61], [17.20, 2.86, 73.39, 42.07]]
   - id: same_wo_pretrain
     label: "  SAME w/o pretrain"
-    overrides: [model.init=none]
+    overrides: [init_from=null, model.text_init=null]
     note: "initialisation only; see the notes"
     paper: [[14.71, 4.66, 59.05, 49.02], [14.19, 6.26, 38.43, 32.40], [19.93, 3.08, 70.94, 38.48]]
 figure_metrics: [sr, spl]

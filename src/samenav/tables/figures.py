@@ -93,16 +93,27 @@ class RoutingStats:
 def parse_routing_stats(data: Mapping[str, Any]) -> RoutingStats:
     """Routing statistics JSON -> :class:`RoutingStats`.
 
-    Format: ``{"num_experts": E, "tasks": {task: {branch: [[count per expert] per step]}}}``; a task may map directly
+    Two forms are read: what the trainer writes (``samenav.train.routing_stats.RoutingStats.to_json``),
+    ``{task: {router: {"per_step": [[count per expert] per step], "usage": [...]}}}``, and the explicit
+    ``{"num_experts": E, "tasks": {task: {branch: [[count per expert] per step]}}}``, where a task may map directly
     to the (steps, experts) list when the model has one router (branch ``"all"``).
     """
-    if "tasks" not in data or not isinstance(data["tasks"], Mapping):
-        raise ValueError("routing stats: expected a 'tasks' mapping of task -> {branch: steps x experts counts}")
+    if not isinstance(data, Mapping):
+        raise ValueError(f"routing stats: expected a JSON object, got {type(data).__name__}")
+    tasks = data["tasks"] if isinstance(data.get("tasks"), Mapping) else data
     usage: dict[tuple[str, str], np.ndarray] = {}
-    for task, per_branch in data["tasks"].items():
+    for task, per_branch in tasks.items():
+        if task == "num_experts":
+            continue
         branches = per_branch if isinstance(per_branch, Mapping) else {"all": per_branch}
         for branch, counts in branches.items():
+            if isinstance(counts, Mapping):
+                if "per_step" not in counts:
+                    raise ValueError(f"routing stats {task}/{branch}: expected a 'per_step' list, got {list(counts)}")
+                counts = counts["per_step"]
             arr = np.asarray(counts, dtype=np.float64)
+            if arr.size == 0:
+                continue  # a router that never routed an active sample of this task
             if arr.ndim != 2:
                 raise ValueError(f"routing stats {task}/{branch}: expected steps x experts, got shape {arr.shape}")
             usage[(task, branch)] = arr
