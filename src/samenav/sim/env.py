@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import functools
 import itertools
+from collections import OrderedDict
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -167,6 +168,10 @@ class NavBatchEnv:
         self.angle_feat_size = angle_feat_size
         self.discrete_heading = discrete_heading
         self._static: dict[tuple[str, int], StaticCandidates] = {}
+        # candidate lists per (scan, node, heading, elevation): discrete headings make these few, so a step mostly
+        # reuses them instead of rebuilding Candidates; bounded like every cache here
+        self._cands: OrderedDict[tuple[str, int, float, float], tuple[Candidate, ...]] = OrderedDict()
+        self.candidate_cache_size = 65536
         self.episodes: list[Episode] = []
         self.trajectories: list[list[list]] = []
         self._node: list[int] = []
@@ -224,7 +229,7 @@ class NavBatchEnv:
                 table = self.candidates_of(scan, a)
                 k = table.slot[b]
                 if self.discrete_heading:
-                    heading, elevation = geo.view_heading(table.point_ids[k]), geo.view_elevation(table.point_ids[k])
+                    heading, elevation = geo.VIEW_HEADINGS[table.point_ids[k]], geo.VIEW_ELEVATIONS[table.point_ids[k]]
                 else:
                     heading, elevation = table.headings[k], table.elevations[k]
                 traj.append([graph.viewpoints[b], float(heading), float(elevation)])
@@ -246,18 +251,30 @@ class NavBatchEnv:
             )
         return graph.path_indices(self._node[i], target)
 
+    def _candidates(self, scan: str, node: int, heading: float, elevation: float) -> tuple[Candidate, ...]:
+        key = (scan, node, heading, elevation)
+        hit = self._cands.get(key)
+        if hit is not None:
+            self._cands.move_to_end(key)
+            return hit
+        table = self.candidates_of(scan, node)
+        rel_h = geo.wrap_angle(table.headings - heading).tolist()
+        rel_e = (table.elevations - elevation).tolist()
+        cands = tuple(
+            Candidate(table.viewpoints[k], int(table.point_ids[k]), rel_h[k], rel_e[k],
+                      float(table.distances[k]), table.positions[k])
+            for k in range(len(rel_h))
+        )  # fmt: skip
+        self._cands[key] = cands
+        if len(self._cands) > self.candidate_cache_size:
+            self._cands.popitem(last=False)
+        return cands
+
     def _observe(self, i: int) -> Observation:
         ep, node, heading, elevation = self.episodes[i], self._node[i], self._heading[i], self._elevation[i]
         graph = self.graphs[ep.scan]
         vp = graph.viewpoints[node]
-        table = self.candidates_of(ep.scan, node)
-        rel_h = geo.wrap_angle(table.headings - heading).tolist()
-        rel_e = (table.elevations - elevation).tolist()
-        candidates = [
-            Candidate(table.viewpoints[k], int(table.point_ids[k]), rel_h[k], rel_e[k],
-                      float(table.distances[k]), table.positions[k])
-            for k in range(len(rel_h))
-        ]  # fmt: skip
+        candidates = self._candidates(ep.scan, node, heading, elevation)
         obs = Observation(
             scan=ep.scan,
             viewpoint=vp,
@@ -266,7 +283,7 @@ class NavBatchEnv:
             position=graph.positions[node],
             view_feats=self.views[ep.scan, vp],
             view_angles=_view_angles(heading, elevation, self.angle_feat_size),
-            candidates=candidates,
+            candidates=list(candidates),
         )
         store = self.objects.get(ep.task) if isinstance(self.objects, Mapping) else self.objects
         if store is not None:
