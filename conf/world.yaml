@@ -1,6 +1,10 @@
 # python -m samenav.world preset=tiny|small|paper out=DIR seed=N [world.KEY=VALUE ...]
 # `preset` names conf/world/{preset}.yaml; world.KEY=VALUE overrides one of its fields (house.spacing, houses.train,
 # camera.feature_dim, episodes.r2r.train, ...).
+defaults:
+  - override hydra/job_logging: stdout
+  - _self_
+
 preset: small
 out: data/world
 seed: 0

@@ -7,6 +7,7 @@ seeded from ``(seed, house index, ...)``, and the writers are byte-deterministic
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import logging
 import time
@@ -156,7 +157,8 @@ def write_world(cfg: WorldConfig, out: Path, seed: int = 0) -> Path:
     write_scans(layout.connectivity, scans)
     write_json(layout.path("reverie_bboxes"), bboxes)
     counts = _write_annotations(layout, ann)
-    manifest = {"preset": cfg.name, "seed": seed, "houses": houses_by_split, "episodes": counts}
+    manifest = {"preset": cfg.name, "seed": seed, "houses": houses_by_split, "episodes": counts,
+                "config": dataclasses.asdict(cfg)}
     write_json(out / MANIFEST, manifest)
     log.info("world %s (seed %d) written to %s in %.1f s", cfg.name, seed, out, time.perf_counter() - start)
     return out
@@ -183,3 +185,13 @@ def read_manifest(root: Path) -> dict[str, Any]:
     if not path.is_file():
         raise FileNotFoundError(f"{path}: not a generated world (no {MANIFEST})")
     return json.loads(path.read_text())
+
+
+def rebuild_house(root: Path, scan: str) -> House:
+    """The ``House`` behind ``scan`` of a generated world (its geometry is not in the data files), from the manifest."""
+    manifest = read_manifest(root)
+    order = [(split, s) for split in HOUSE_SPLITS for s in manifest["houses"].get(split, [])]
+    for index, (split, s) in enumerate(order):
+        if s == scan:
+            return make_house(to_config(manifest["config"]), int(manifest["seed"]), index, split)
+    raise KeyError(f"scan {scan!r} is not a house of the world at {root}; its scans: {', '.join(s for _, s in order)}")

@@ -2,7 +2,7 @@
 
 The goal viewpoints of a category are all viewpoints from which an instance of it is visible (within 3 m, in some
 view). A demonstration wanders first, as human demonstrators do: it goes to a detour viewpoint chosen so the whole
-walk has about the drawn length (8-32 viewpoints), then to the nearest goal, and ends at the first goal viewpoint
+walk has about the drawn length (12-27 viewpoints), then to the nearest goal, and ends at the first goal viewpoint
 it reaches. Training demonstrations longer than 25 viewpoints are the reader's to replace by a shortest path.
 """
 
@@ -16,7 +16,7 @@ from samenav.world.catalog import OBJNAV_CATEGORIES
 from samenav.world.episodes.common import HouseContext, random_heading
 
 START_EDGES = (3, 14)
-DEMO_LEN = (8, 32)
+DEMO_LEN = (12, 27)
 
 
 def category_goals(ctx: HouseContext) -> dict[str, list[int]]:
@@ -44,21 +44,27 @@ def goal_table(ctx: HouseContext, goals: dict[str, list[int]]) -> dict[str, list
     return table
 
 
-def demonstration(ctx: HouseContext, rng: np.random.Generator, s: int, goals: list[int]) -> list[int]:
+def _walk(ctx: HouseContext, s: int, w: int, goals: list[int], goal_set: set[int]) -> list[int]:
+    """start -> detour ``w`` -> nearest goal, cut at the first goal viewpoint reached."""
     g = ctx.graph
-    length = int(rng.integers(DEMO_LEN[0], DEMO_LEN[1] + 1))
-    to_goal = g.hops[:, goals].min(axis=1)
-    total = g.hops[s] + to_goal  # edges of start -> w -> nearest goal
-    goal_set = set(goals)
-    gap = np.abs(total + 1 - length).astype(float)
-    gap[goals] = np.inf
-    cands = np.flatnonzero(gap == gap.min())
-    w = int(cands[int(rng.integers(len(cands)))])
     walk = g.path(s, w) + g.path(w, goals[int(np.argmin(g.dist[w, goals]))])[1:]
     for k, v in enumerate(walk):
         if v in goal_set:
             return walk[: k + 1]
     return walk
+
+
+def demonstration(ctx: HouseContext, rng: np.random.Generator, s: int, goals: list[int], tries: int = 24) -> list[int]:
+    """An exploratory walk of about a drawn length: the best of ``tries`` random detours."""
+    length = int(rng.integers(DEMO_LEN[0], DEMO_LEN[1] + 1))
+    goal_set = set(goals)
+    others = np.array([v for v in range(ctx.house.num_viewpoints) if v not in goal_set])
+    best: list[int] | None = None
+    for w in rng.choice(others, size=min(tries, len(others)), replace=False):
+        walk = _walk(ctx, s, int(w), goals, goal_set)
+        if best is None or abs(len(walk) - length) < abs(len(best) - length):
+            best = walk
+    return best if best is not None else ctx.graph.path(s, goals[int(np.argmin(ctx.graph.dist[s, goals]))])
 
 
 def objnav_scene(ctx: HouseContext, count: int, split: str, next_id: int) -> list[Any]:

@@ -1,7 +1,8 @@
 """What a path does and passes, in geometric terms every instruction generator turns into words.
 
 A path is cut into *legs*: a leg starts with a turn (relative to the start heading or the previous edge) and
-then goes straight, ending where the path turns again or changes room or floor. Each leg carries the rooms it
+then goes (about) straight, ending where the path turns by more than ``BEND_DEG`` or changes room or floor
+(people say "walk down the hallway" for a path that bends a little, so small bends do not start a new leg). Each leg carries the rooms it
 leaves and enters, stairs, and a salient landmark seen near its end, so text and views refer to the same things
 and "turn left" always is a real left turn of the edge headings (negative heading change, MatterSim clockwise).
 """
@@ -18,6 +19,7 @@ from samenav.world.geometry import heading_of, side_word, turn_word, wrap
 from samenav.world.graph import HouseGraph
 from samenav.world.house import House, Room
 
+BEND_DEG = 45.0  # heading changes below this continue the current leg
 LANDMARK_RANGE = 2.8  # metres: objects worth naming near a viewpoint
 FLAT = frozenset({"rug"})
 
@@ -89,7 +91,7 @@ class Describer:
                 j += 1
                 if j >= n_edges or changes_room or stairs:
                     break
-                if turn_word(self.turn_at(path, j, heading)) != "straight":
+                if abs(math.degrees(self.turn_at(path, j, heading))) >= BEND_DEG:
                     break
                 if house.vp_room[path[j]] != house.vp_room[path[j + 1]]:
                     break

@@ -19,7 +19,7 @@ TURNS: dict[str, tuple[str, ...]] = {
     "right": ("turn right", "take a right", "make a right turn", "turn to your right"),
     "slight_left": ("bear left", "veer slightly left", "go slightly left"),
     "slight_right": ("bear right", "veer slightly right", "go slightly right"),
-    "around": ("turn around", "turn all the way around", "turn to face the opposite way"),
+    "around": ("turn around", "turn around", "face the other way"),
 }
 STOPS = ("stop next to", "stop in front of", "wait by", "stop near", "wait next to", "stop beside")
 
@@ -80,7 +80,7 @@ def stop_phrase(goal: SeenObject | None, room: Room, rng: np.random.Generator) -
     if goal is None:
         return pick(rng, (f"stop in {the(room)}", f"wait in {the(room)}", f"stop once you are in {the(room)}"))
     ref = obj_ref(goal.obj, rng, colour_prob=0.9)
-    if rng.random() < 0.35:
+    if rng.random() < 0.2:
         return f"{pick(rng, STOPS)} {ref} in {the(room)}"
     return f"{pick(rng, STOPS)} {ref}"
 

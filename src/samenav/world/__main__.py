@@ -1,0 +1,81 @@
+"""``python -m samenav.world preset=tiny|small|paper out=DIR seed=N [world.KEY=VALUE ...]`` (Hydra, conf/world.yaml).
+
+``world.KEY=VALUE`` overrides one field of the preset (``world.houses.train=8``, ``world.camera.feature_dim=768``).
+Options are checked before Hydra runs so that a typo fails with the list of valid ones.
+"""
+
+from __future__ import annotations
+
+import logging
+import sys
+from collections.abc import Sequence
+
+TOP_LEVEL = ("preset", "out", "seed")
+
+
+def check_overrides(args: Sequence[str]) -> list[str]:
+    """Validate ``key=value`` arguments; returns them with ``world.*`` keys made appendable (``+world.*``)."""
+    from samenav.world.config import available_presets, validate_key
+
+    out = []
+    for arg in args:
+        if arg.startswith("-") or "=" not in arg:
+            out.append(arg)  # Hydra flags (--help, -m, --cfg job ...)
+            continue
+        key, value = arg.split("=", 1)
+        bare = key.lstrip("+~")
+        if bare.startswith("hydra.") or bare.startswith("hydra/"):
+            out.append(arg)
+        elif bare in TOP_LEVEL:
+            if bare == "preset" and value not in available_presets():
+                raise ValueError(f"unknown world preset {value!r}; valid presets: {', '.join(available_presets())}")
+            out.append(f"{bare}={value}")
+        elif bare.startswith("world."):
+            validate_key(bare[len("world.") :])
+            out.append(f"++{bare}={value}")
+        else:
+            raise ValueError(f"unknown option {bare!r}; valid options: {', '.join(TOP_LEVEL)}, world.KEY "
+                             "(a preset field, e.g. world.houses.train)")  # fmt: skip
+    return out
+
+
+def _run() -> None:
+    import hydra
+    from omegaconf import DictConfig, OmegaConf
+
+    from samenav.world.build import generate
+    from samenav.world.config import conf_dir
+
+    @hydra.main(version_base="1.3", config_path=str(conf_dir()), config_name="world")
+    def main(cfg: DictConfig) -> None:
+        overrides = _flatten(OmegaConf.to_container(cfg.world, resolve=True) or {})
+        root = generate(str(cfg.preset), cfg.out, seed=int(cfg.seed), overrides=overrides)
+        print(f"world {cfg.preset} (seed {cfg.seed}) written to {root}")
+
+    main()
+
+
+def _flatten(d: dict, prefix: str = "") -> dict:
+    out = {}
+    for k, v in d.items():
+        if isinstance(v, dict) and not str(prefix + k).startswith(("houses", "episodes", "instructions_per_path")):
+            out.update(_flatten(v, f"{prefix}{k}."))
+        else:
+            out[prefix + k] = v
+    return out
+
+
+def cli(argv: Sequence[str] | None = None) -> int:
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s")
+    args = list(sys.argv[1:] if argv is None else argv)
+    try:
+        sys.argv = [sys.argv[0], *check_overrides(args)]
+        _run()
+    except ValueError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(cli())
