@@ -97,8 +97,8 @@ def root(tmp_path: Path) -> Path:
     return layout.root
 
 
-def score(root: Path, task: str, preds: list, capsys, *extra: str) -> dict:
-    path = put(root.parent / f"{task}_preds.json", preds)
+def score(root: Path, task: str, preds: list, capsys, *extra: str, where: Path | None = None) -> dict:
+    path = put((where or root.parent) / f"{task}_preds.json", preds)
     rc = main(["--data-dir", str(root), "--task", task, "--split", "val_unseen", "--preds", str(path), *extra])
     out, err = capsys.readouterr()
     assert rc == 0, err
@@ -233,3 +233,32 @@ def test_bad_data_roots(root, tmp_path, capsys):
     assert "x.json: predictions file not found" in capsys.readouterr().err
     assert main(["--data-dir", str(root), "--split", "val_unseen", "--bboxes", "b.json", *base]) == 2
     assert "--bboxes only applies to --task reverie" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("task", ["r2r", "rxr_en", "reverie", "soon", "cvdn", "objnav"])
+def test_generated_world_reference_paths_score_perfectly(tiny_world, tmp_path, capsys, task):
+    """On the procedural world's files, following the reference path is a perfect episode; no prediction fails."""
+    from samenav.data.readers import read_episodes
+    from samenav.sim.graph import Connectivity
+
+    layout = DataLayout(tiny_world)
+    episodes = read_episodes(task, "val_unseen", layout, graphs=Connectivity.load(layout.connectivity))
+    assert episodes
+    preds = []
+    for e in episodes:
+        entry: dict = {"instr_id": e.instr_id, "trajectory": [[vp, 0.0, 0.0] for vp in e.path]}
+        if task == "reverie":
+            entry["predObjId"] = e.obj_id
+        if task == "soon":
+            centre = e.extra["bboxes"][e.path[-1]]["target"]["center"]
+            entry["pred_obj_direction"] = [centre["heading"] % TAU / TAU, (centre["elevation"] + math.pi) / TAU]
+        preds.append(entry)
+    perfect = score(tiny_world, task, preds, capsys, where=tmp_path)
+    rates = {"rgs", "rgspl", "det_sr", "det_spl"} if task in ("reverie", "soon") else set()
+    for key in ("sr", "osr", "spl", "ndtw", "sdtw", "cls", *rates):
+        if key in perfect:
+            assert perfect[key] == pytest.approx(100.0), key
+    assert perfect["missing"] == 0 and perfect["num_episodes"] == len(episodes)
+    assert perfect.get("ne", 0.0) == 0.0
+    nothing = score(tiny_world, task, [], capsys, where=tmp_path)
+    assert nothing["missing"] == len(episodes) and nothing["sr"] == 0.0 and nothing["tl"] == 0.0
