@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import math
+import multiprocessing
+import os
 import pickle
+import sys
 
 import h5py
 import numpy as np
@@ -91,3 +94,22 @@ def test_object_store_needs_box_attributes(tmp_path):
         d.attrs["obj_ids"] = [1]
     with pytest.raises(KeyError, match=r"house_A.*'sizes' \(REVERIE\) or 'bboxes'"):
         ObjectStore(path)["house", "A"]
+
+
+def _read_in_child(store: FeatureStore, parent_handle_id: int, queue) -> None:
+    feats = store["house", "C"]
+    queue.put((float(feats[0, 0]), id(store._file) != parent_handle_id, store._pid == os.getpid()))
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="fork start method")
+def test_a_forked_worker_opens_its_own_handle(view_file):
+    store = FeatureStore(view_file, cache_size=0)
+    assert store["house", "A"][0, 0] == 0  # the parent's handle is open before the fork, as in a DataLoader
+    ctx = multiprocessing.get_context("fork")
+    queue = ctx.Queue()
+    child = ctx.Process(target=_read_in_child, args=(store, id(store._file), queue))
+    child.start()
+    value, new_handle, own_pid = queue.get(timeout=60)
+    child.join(timeout=60)
+    assert child.exitcode == 0 and (value, new_handle, own_pid) == (2.0, True, True)
+    assert store["house", "B"][0, 0] == 1  # the parent's handle still works after the child closed its own
