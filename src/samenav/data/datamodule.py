@@ -81,12 +81,29 @@ class NavResources:
         if self._env is None:
             from samenav.sim.env import NavBatchEnv
 
-            self._env = NavBatchEnv(self.graphs, self.views, objects=self.objects(), angle_feat_size=self.angle_feat_size)
+            self._env = NavBatchEnv(self.graphs, self.views, objects=self.objects(),
+                                    angle_feat_size=self.angle_feat_size)
         return self._env
 
     def __getstate__(self) -> dict[str, Any]:
         # spawned processes rebuild graphs and envs themselves (stores reopen their files lazily anyway)
         return {**self.__dict__, "_graphs": None, "_views": None, "_objects": {}, "_env": None}
+
+
+def _names(tasks: Sequence[str] | str) -> list[str]:
+    return [tasks] if isinstance(tasks, str) else [str(t) for t in tasks]
+
+
+def task_ratios(tasks: Mapping[str, float] | Sequence[str] | str) -> dict[str, float]:
+    """``{task: ratio}`` from a mapping, a list of names (equal ratios) or one name."""
+    if isinstance(tasks, Mapping):
+        return {str(k): float(v) for k, v in tasks.items()}
+    return dict.fromkeys(_names(tasks), 1.0)
+
+
+def default_val_tasks(train_tasks: Mapping[str, float]) -> list[str]:
+    """The training tasks that have validation splits (ScaleVLN-style augmentation has none)."""
+    return [t for t, r in train_tasks.items() if r > 0 and t not in TRAIN_ONLY_TASKS]
 
 
 def blind_episode(ep: Episode, cls_id: int, sep_id: int) -> Episode:
@@ -134,10 +151,13 @@ class NavDataModule(L.LightningDataModule):
     """Episodes per task and split, the multi-task training schedule and validation loaders.
 
     Args:
-        root: a DUET-style data root (``DataLayout``). When ``generate`` is true and the folder does not hold a
-            world yet, the procedural world ``world_preset`` / ``world_seed`` is generated there.
-        train_tasks: task -> sampling ratio (0 drops a task).
-        val_tasks: tasks validated during training and evaluated at the end.
+        root: a DUET-style data root (``DataLayout``) the user already has; it must exist. None = the embedded
+            procedural world in ``world_dir``.
+        train_tasks: task -> sampling ratio (0 drops a task); a list of names (or one name) = equal ratios.
+        val_tasks: tasks validated during training and evaluated at the end; None = the training tasks that have
+            validation splits.
+        world_dir: where the embedded world ``world_preset`` / ``world_seed`` lives; generated on first use.
+        generate: generate the world into the data folder when it is missing; default: only for the embedded world.
         val_splits: splits validated during training (``val_seen``, ``val_unseen``).
         eval_splits: splits of the final evaluation (``test`` adds submission files).
         batch_size: per-rank training batch; the global batch is ``batch_size * world_size``.
@@ -151,10 +171,11 @@ class NavDataModule(L.LightningDataModule):
 
     def __init__(
         self,
-        root: str | Path,
-        train_tasks: Mapping[str, float],
-        val_tasks: Sequence[str],
+        root: str | Path | None = None,
+        train_tasks: Mapping[str, float] | Sequence[str] | str = ("r2r",),
+        val_tasks: Sequence[str] | str | None = None,
         *,
+        world_dir: str | Path | None = None,
         val_splits: Sequence[str] = ("val_seen", "val_unseen"),
         eval_splits: Sequence[str] = ("val_seen", "val_unseen", "test"),
         batch_size: int = 16,
@@ -164,7 +185,7 @@ class NavDataModule(L.LightningDataModule):
         batching: str = "sequential",
         blind: bool = False,
         seed: int = 0,
-        generate: bool = False,
+        generate: bool | None = None,
         world_preset: str = "tiny",
         world_seed: int = 0,
         angle_feat_size: int = 4,
@@ -172,15 +193,21 @@ class NavDataModule(L.LightningDataModule):
         layout: Mapping[str, str] | None = None,
     ) -> None:
         super().__init__()
-        self.root = Path(root).expanduser()
-        self.train_tasks = {str(k): float(v) for k, v in dict(train_tasks).items()}
-        self.val_tasks = list(val_tasks)
+        if root is None and world_dir is None:
+            from samenav.train.errors import ConfigError
+
+            raise ConfigError("data: set data.root (a DUET-style data folder) or data.world_dir (the embedded world)")
+        self.root = Path(root if root is not None else world_dir).expanduser()  # type: ignore[arg-type]
+        self.train_tasks = task_ratios(train_tasks)
+        self.val_tasks = default_val_tasks(self.train_tasks) if val_tasks is None else _names(val_tasks)
         self.val_splits, self.eval_splits = list(val_splits), list(eval_splits)
         self.batch_size, self.val_batch_size = int(batch_size), int(val_batch_size)
         self.val_max_episodes = val_max_episodes
         self.num_workers = int(num_workers)
         self.batching, self.blind, self.seed = batching, bool(blind), int(seed)
-        self.generate, self.world_preset, self.world_seed = bool(generate), world_preset, int(world_seed)
+        # the embedded world is generated on first use; a user's own data root never is
+        self.generate = root is None if generate is None else bool(generate)
+        self.world_preset, self.world_seed = world_preset, int(world_seed)
         self.layout = DataLayout(self.root, **dict(layout or {}))
         self.resources = NavResources(self.layout, angle_feat_size=angle_feat_size, cache_size=feature_cache_size)
         self.validate_config()
@@ -279,7 +306,7 @@ class NavDataModule(L.LightningDataModule):
 
     # -- loaders ---------------------------------------------------------------------------------------------
     def _rank_world(self) -> tuple[int, int]:
-        trainer = self._trainer
+        trainer = self.trainer
         return (trainer.global_rank, trainer.world_size) if trainer is not None else (0, 1)
 
     def train_dataset(self, rank: int = 0, world_size: int = 1) -> MultiTaskBatches:
@@ -296,7 +323,7 @@ class NavDataModule(L.LightningDataModule):
     def train_dataloader(self) -> DataLoader:
         rank, world = self._rank_world()
         self._train_set = self.train_dataset(rank, world)
-        start = self._trainer.global_step if self._trainer is not None else 0  # restored before this is called
+        start = self.trainer.global_step if self.trainer is not None else 0  # restored before this is called
         return DataLoader(
             self._train_set,
             batch_size=None,
@@ -333,4 +360,12 @@ def _has_continuous_env() -> bool:
     return importlib.util.find_spec("samenav.sim.continuous") is not None
 
 
-__all__ = ["NavDataModule", "NavResources", "blind_episode", "ensure_world", "subsample"]
+__all__ = [
+    "NavDataModule",
+    "NavResources",
+    "blind_episode",
+    "default_val_tasks",
+    "ensure_world",
+    "subsample",
+    "task_ratios",
+]

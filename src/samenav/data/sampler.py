@@ -36,7 +36,8 @@ class TaskSchedule:
 
     Args:
         tasks: task names, in the order of ``ratios``.
-        ratios: unnormalised sampling weights (the paper: ScaleVLN:R2R:RxR:CVDN:REVERIE:SOON:ObjectNav = 10:1:1:1:1:1:2).
+        ratios: unnormalised sampling weights (the paper: ScaleVLN : R2R : RxR : CVDN : REVERIE : SOON : ObjectNav
+            = 10:1:1:1:1:1:2).
         seed: the run's seed.
         global_batch: batch size summed over ranks (per-rank batch x world size).
         batching: ``sequential`` (every element of a step has the same task) or ``mix``.

@@ -20,6 +20,10 @@ class DataNotFoundError(SamenavRunError):
     """``data.root`` (or a file the configuration needs under it) does not exist."""
 
 
+class CheckpointNotFoundError(SamenavRunError):
+    """``ckpt_path`` / ``ckpt`` names a file that does not exist."""
+
+
 class CheckpointMismatchError(SamenavRunError):
     """A checkpoint written by a different model configuration; the message lists the disagreeing tensors."""
 
@@ -40,6 +44,7 @@ class NonFiniteLossError(SamenavRunError):
 
 __all__ = [
     "CheckpointMismatchError",
+    "CheckpointNotFoundError",
     "ConfigError",
     "DataNotFoundError",
     "NonFiniteLossError",

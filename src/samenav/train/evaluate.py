@@ -35,7 +35,10 @@ def submission_entry(
     ep: Episode, trajectory: list[list], obj_id: str | None, direction: tuple[float, float] | None
 ) -> dict[str, Any]:
     """One prediction in the submission format (REVERIE/SOON add ``predObjId``; SOON its normalised direction)."""
-    entry: dict[str, Any] = {"instr_id": ep.instr_id, "trajectory": [[vp, float(h), float(e)] for vp, h, e in trajectory]}
+    entry: dict[str, Any] = {
+        "instr_id": ep.instr_id,
+        "trajectory": [[vp, float(h), float(e)] for vp, h, e in trajectory],
+    }
     if ep.task in OBJECT_TASKS:
         entry["predObjId"] = obj_id
     if ep.task == "soon" and direction is not None:
@@ -140,11 +143,13 @@ def evaluate_all(
     max_steps: Mapping[str, int | None],
     out_dir: str | Path | None,
     timings: dict[str, float] | None = None,
+    max_episodes: int | None = None,
 ) -> dict[str, float]:
     """Run ``predict(env, episodes, max_steps)`` on every task and split; write submissions; return metrics.
 
     Splits without references (a real test split) get a submission file and no metrics. ``timings`` receives
-    episodes per second per ``split/task`` (kept out of the metrics: they are not scores).
+    episodes per second per ``split/task`` (kept out of the metrics: they are not scores). ``max_episodes`` caps
+    each task and split (the first ones, a quick check; None = all).
     """
     res = datamodule.resources
     metrics: dict[str, float] = {}
@@ -152,6 +157,8 @@ def evaluate_all(
     for split in splits:
         for task in tasks:
             episodes = datamodule.episodes(task, split, required=split != "test")
+            if max_episodes is not None:
+                episodes = episodes[: int(max_episodes)]
             if not episodes:
                 continue
             start = time.perf_counter()
@@ -172,9 +179,59 @@ def evaluate_all(
     return add_scores(metrics, per_split)
 
 
+def eval_max_steps(task_cfg: Mapping[str, Any] | None, tasks: Sequence[str]) -> dict[str, int]:
+    """Evaluation step budget per task: the ``task`` config, else REFERENCE §4's defaults."""
+    from samenav.agent.rollout import MAX_STEPS
+
+    out = {}
+    for task in tasks:
+        value = (task_cfg or {}).get(task, {}).get("max_steps_eval")
+        out[task] = int(value) if value is not None else int(MAX_STEPS["eval"][task])
+    return out
+
+
+def evaluate_policy(
+    policy: torch.nn.Module | None,
+    datamodule: Any,
+    *,
+    splits: Sequence[str],
+    batch_size: int,
+    task_cfg: Mapping[str, Any] | None,
+    out_dir: str | Path | None,
+    timings: dict[str, float] | None = None,
+    max_episodes: int | None = None,
+    seed: int = 0,
+) -> dict[str, float]:
+    """Evaluate a policy (argmax rollouts) or, with ``policy=None``, the uniformly random control on every task and
+    split; submissions go to ``out_dir/submissions``, routing statistics to ``out_dir/routing_eval.json``."""
+    res = datamodule.resources
+    tasks = datamodule.eval_tasks
+    budgets = eval_max_steps(task_cfg, tasks)
+    routing = RoutingStats()
+    if policy is None:
+        rng = np.random.default_rng([int(seed), 11])
+
+        def predict(env: Any, episodes: Sequence[Episode], max_steps: int | None) -> list[dict[str, Any]]:
+            return random_predictions(env, episodes, max_steps=int(max_steps or 15), rng=rng)
+    else:
+        policy.eval()
+
+        def predict(env: Any, episodes: Sequence[Episode], max_steps: int | None) -> list[dict[str, Any]]:
+            return policy_predictions(policy, env, episodes, max_steps=max_steps, graphs=res.graphs, routing=routing)
+
+    sub_dir = None if out_dir is None else Path(out_dir) / "submissions"
+    metrics = evaluate_all(predict, datamodule, tasks=tasks, splits=splits, batch_size=batch_size, max_steps=budgets,
+                           out_dir=sub_dir, timings=timings, max_episodes=max_episodes)  # fmt: skip
+    if out_dir is not None and routing:
+        atomic_write_json(Path(out_dir) / "routing_eval.json", routing.to_json())
+    return metrics
+
+
 __all__ = [
     "add_scores",
+    "eval_max_steps",
     "evaluate_all",
+    "evaluate_policy",
     "has_references",
     "policy_predictions",
     "random_predictions",

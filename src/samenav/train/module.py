@@ -17,6 +17,7 @@ The environment comes from the datamodule (``NavResources``), see ``samenav.data
 from __future__ import annotations
 
 import logging
+import math
 import random
 from collections import defaultdict
 from collections.abc import Mapping, Sequence
@@ -29,6 +30,7 @@ from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
 from samenav.data.episode import Episode
+from samenav.train.errors import NonFiniteLossError
 from samenav.train.evaluate import policy_predictions, score_split
 from samenav.train.results import SCORE_METRIC, selection_score
 from samenav.train.routing_stats import RoutingStats
@@ -113,6 +115,10 @@ class NavLightningModule(L.LightningModule):
         tasks = {ep.task for ep in episodes}
         return self.max_steps(next(iter(tasks)), train) if len(tasks) == 1 else None
 
+    def transfer_batch_to_device(self, batch: Any, device: torch.device, dataloader_idx: int) -> Any:
+        """Batches are lists of (frozen) Episodes; rollouts put tensors on the device step by step."""
+        return batch
+
     # -- training --------------------------------------------------------------------------------------------
     def on_train_batch_start(self, batch: Any, batch_idx: int) -> None:
         s = step_seed(self.seed, self.global_step, self.global_rank)
@@ -143,6 +149,9 @@ class NavLightningModule(L.LightningModule):
         loss = loss + self.balance_coef * balance
         parts["balance"] = float(balance.detach())
         self.last_batch = {"step": self.global_step, "task": task, "parts": parts}
+        value = float(loss.detach())
+        if not math.isfinite(value):  # before backward / the optimizer step: the last checkpoint stays good
+            raise NonFiniteLossError(self.global_step, task, value, parts)
         n = len(batch)
         self.log("train/loss", loss.detach(), prog_bar=True, batch_size=n)
         for name, value in parts.items():

@@ -1,0 +1,22 @@
+# best.ckpt: highest mean normalised val-unseen SPL over tasks (samenav.train.results); last.ckpt: every
+# `every_n_train_steps` steps and at the end, for `ckpt_path=last`.
+best:
+  _target_: lightning.pytorch.callbacks.ModelCheckpoint
+  dirpath: ${paths.output_dir}/checkpoints
+  filename: best
+  monitor: val_unseen/score
+  mode: max
+  save_top_k: 1
+  save_last: false
+  auto_insert_metric_name: false
+  enable_version_counter: false
+last:
+  _target_: samenav.train.callbacks.LastCheckpoint
+  dirpath: ${paths.output_dir}/checkpoints
+  every_n_train_steps: 100
+routing:
+  _target_: samenav.train.callbacks.RoutingStatsLogger
+  output_dir: ${paths.output_dir}
+progress:
+  _target_: lightning.pytorch.callbacks.TQDMProgressBar
+  refresh_rate: 1

@@ -1,0 +1,22 @@
+# python -m samenav.eval ckpt=PATH — evaluate a checkpoint on every task and split; writes submit_{task}_{split}.json
+# (scored by `python -m samenav.score`) and metrics.json into the run dir.
+# python -m samenav.eval policy=random profile=quick — the uniformly random control policy.
+defaults:
+  - paths: default
+  - hydra: default
+  - data: seven_tasks
+  - task: default
+  - model: small
+  - moe: default
+  - profile: quick
+  - _self_
+
+task_name: eval
+seed: 0
+policy: checkpoint         # checkpoint | random
+ckpt: null                 # required for policy=checkpoint
+use_ckpt_config: true      # build the model from the checkpoint's own model/moe config (else from cfg.model/cfg.moe)
+splits: [val_seen, val_unseen, test]
+batch_size: ${data.val_batch_size}
+device: auto               # auto | cpu | cuda
+max_episodes: null         # cap per task and split (the first ones; a quick check)

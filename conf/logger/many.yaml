@@ -1,0 +1,5 @@
+# CSV + wandb + TensorBoard.
+defaults:
+  - csv
+  - wandb
+  - tensorboard

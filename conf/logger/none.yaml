@@ -1,0 +1,2 @@
+# No logger at all (metrics.json is still written).
+{}

@@ -1,0 +1,29 @@
+# python -m samenav.train — SAME on the seven-task mixture of the embedded procedural world, then evaluation.
+# Every key is a Hydra override: `profile=smoke`, `trainer.max_steps=100`, `data.blind=true`, `moe/routing=token`,
+# `+experiment=moe_routing`, `-m seed=0,1,2`. Resume a killed run: `ckpt_path=last hydra.run.dir=<its run dir>`.
+defaults:
+  - paths: default
+  - hydra: default
+  - data: seven_tasks
+  - task: default
+  - model: small
+  - moe: default
+  - algo: dagger
+  - trainer: cpu
+  - logger: wandb          # wandb (offline unless you logged in) + CSV; logger=csv for CSV only
+  - callbacks: default
+  - profile: quick         # smoke | quick | full: world preset, model size and schedule together
+  - _self_
+
+task_name: train
+seed: 0
+ckpt_path: null            # a .ckpt to resume from, or `last` (this run dir's checkpoints/last.ckpt)
+init_from: null            # weights to initialise the policy from (no optimizer state)
+init_source: samenav       # its format: samenav | duet | scalevln | same
+evaluate: true             # evaluate the best checkpoint on every task and split after training
+eval_splits: [val_seen, val_unseen, test]
+eval_batch_size: ${data.val_batch_size}
+optim:
+  lr: 1.0e-5
+  weight_decay: 0.01
+  betas: [0.9, 0.999]

@@ -1,0 +1,104 @@
+"""``python -m samenav.eval ckpt=PATH`` — evaluate a checkpoint on every task and split.
+
+Writes ``submissions/submit_{task}_{split}.json`` (the standard format, scored by ``python -m samenav.score``) and
+``metrics.json`` (``split/task/metric`` -> number, plus a ``run`` record) into the run folder.
+``python -m samenav.eval policy=random profile=quick`` evaluates the uniformly random control policy instead.
+
+The model is rebuilt from the checkpoint's own ``model`` / ``moe`` config (``use_ckpt_config=false``: from this
+command's ``model`` / ``moe`` instead, which must then match the checkpoint's tensors).
+"""
+
+from __future__ import annotations
+
+import logging
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import hydra
+import numpy as np
+import torch
+from omegaconf import DictConfig, OmegaConf
+
+from samenav.train.config import CONF_DIR, register_resolvers
+from samenav.train.errors import ConfigError, SamenavRunError
+
+log = logging.getLogger(__name__)
+register_resolvers()
+
+POLICIES = ("checkpoint", "random")
+
+
+def load_policy_from_checkpoint(cfg: DictConfig) -> tuple[torch.nn.Module, dict[str, Any]]:
+    """The policy of ``cfg.ckpt`` (weights checked against the configuration first) and the checkpoint's config."""
+    from samenav.train.checkpoints import check_compatible, load_checkpoint_file, policy_state
+    from samenav.train.module import build_policy
+
+    if not cfg.get("ckpt"):
+        raise ConfigError("policy=checkpoint needs ckpt=PATH (a .ckpt written by python -m samenav.train); "
+                          "or use policy=random")
+    ckpt = load_checkpoint_file(cfg.ckpt)
+    saved = dict(ckpt.get("hyper_parameters") or {})
+    if cfg.use_ckpt_config and "model" in saved:
+        model_cfg, moe_cfg = saved["model"], saved.get("moe")
+    else:
+        model_cfg = OmegaConf.to_container(cfg.model, resolve=True)
+        moe_cfg = OmegaConf.to_container(cfg.moe, resolve=True) if cfg.get("moe") is not None else None
+    try:
+        policy = build_policy(model_cfg, moe_cfg)  # type: ignore[arg-type]
+    except (TypeError, ValueError) as err:
+        raise ConfigError(f"model/moe config: {err}") from None
+    state = policy_state(ckpt["state_dict"])
+    current = {"model": model_cfg, "moe": moe_cfg}
+    check_compatible(state, policy.state_dict(), cfg.ckpt, saved_hparams=saved, current_hparams=current)
+    policy.load_state_dict(state)
+    return policy, {"model": model_cfg, "moe": moe_cfg, "global_step": ckpt.get("global_step")}
+
+
+def evaluate(cfg: DictConfig) -> dict[str, Any]:
+    """Evaluate as configured; returns what ``metrics.json`` holds."""
+    from samenav.train.evaluate import evaluate_policy
+    from samenav.train.results import read_metrics, write_metrics
+    from samenav.train.run import METRICS_FILE, build_datamodule, check_features, run_record
+
+    started = time.time()
+    if cfg.policy not in POLICIES:
+        raise ConfigError(f"policy must be one of {', '.join(POLICIES)}, got {cfg.policy!r}")
+    out = Path(cfg.paths.output_dir)
+    torch.manual_seed(int(cfg.seed))
+    np.random.seed(int(cfg.seed))
+    dm = build_datamodule(cfg)
+    dm.ensure_data()
+    run = run_record(cfg)
+    policy = None
+    if cfg.policy == "checkpoint":
+        policy, info = load_policy_from_checkpoint(cfg)
+        check_features(dm, info["model"])
+        run.update({"ckpt": str(cfg.ckpt), "ckpt_global_step": info["global_step"]})
+        device = cfg.get("device", "auto")
+        device = ("cuda" if torch.cuda.is_available() else "cpu") if device == "auto" else device
+        policy = policy.to(torch.device(device))
+    run["policy"] = str(cfg.policy)
+    timings: dict[str, float] = {}
+    metrics = evaluate_policy(policy, dm, splits=list(cfg.splits), batch_size=int(cfg.batch_size), task_cfg=cfg.task,
+                              out_dir=out, timings=timings, max_episodes=cfg.get("max_episodes"),
+                              seed=int(cfg.seed))  # fmt: skip
+    run.update({"status": "done", "wall_time_s": time.time() - started, "eval_episodes_per_s": timings})
+    path = write_metrics(out / METRICS_FILE, metrics, run)
+    log.info("metrics written to %s", path)
+    return read_metrics(path)
+
+
+@hydra.main(config_path=str(CONF_DIR), config_name="eval", version_base="1.3")
+def _hydra_main(cfg: DictConfig) -> None:
+    try:
+        evaluate(cfg)
+    except SamenavRunError as err:
+        log.error("%s", err)
+        print(f"error: {err}", file=sys.stderr)
+        sys.exit(err.exit_code)
+
+
+if __name__ == "__main__":
+    _hydra_main()
