@@ -137,7 +137,7 @@ def test_bad_episodes_and_targets(env):
 def test_validate_trajectory(conn_dir):
     g = Connectivity.load(conn_dir)["house"]
     assert validate_trajectory(g, [["A", 0, 0], ["A", 1.0, 0], ["B", 0, 0]], start="A") == ["A", "A", "B"]
-    assert validate_trajectory(g, ["A", ["B", "C"], ["D"]]) == ["A", "B", "C", "D"]  # DUET per-step segments
+    assert validate_trajectory(g, ["A", ["B", "C"], [], ["D"]]) == ["A", "B", "C", "D"]  # DUET per-step segments
     with pytest.raises(TrajectoryError, match="step 1: viewpoint 'Q' is not in scan house"):
         validate_trajectory(g, [["A", 0, 0], ["Q", 0, 0]])
     with pytest.raises(TrajectoryError, match=r"step 2: 'B' -> 'D' is not an edge.*non-adjacent jump"):

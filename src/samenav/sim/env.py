@@ -118,8 +118,8 @@ def validate_trajectory(graph: NavGraph, trajectory: Sequence[Any], start: str |
     for step, entry in enumerate(trajectory):
         if isinstance(entry, str):
             path.append(entry)
-        elif isinstance(entry, list | tuple) and entry and all(isinstance(x, str) for x in entry):
-            path.extend(entry)
+        elif isinstance(entry, list | tuple) and all(isinstance(x, str) for x in entry):
+            path.extend(entry)  # a DUET segment (possibly empty: the reference's sum(path, []) skips it)
         elif isinstance(entry, list | tuple) and entry and isinstance(entry[0], str):
             path.append(entry[0])
         else:
