@@ -2,6 +2,8 @@
 PY ?= python
 PROFILE ?= smoke
 SEEDS ?=
+# more reproduce options, e.g. ARGS="jobs=2 tables=[balance]" (docs/tables.md)
+ARGS ?=
 
 .PHONY: install test lint bench reproduce-tables world clean
 
@@ -20,7 +22,7 @@ bench:
 	$(PY) benchmarks/run.py
 
 reproduce-tables:
-	$(PY) -m samenav.tables.reproduce profile=$(PROFILE) $(if $(SEEDS),seeds=[$(SEEDS)],)
+	$(PY) -m samenav.tables.reproduce profile=$(PROFILE) $(if $(SEEDS),seeds=[$(SEEDS)],) $(ARGS)
 
 world:
 	$(PY) -m samenav.world preset=small

@@ -138,7 +138,8 @@ def test_pending_cells_say_not_yet_available(specs, write_run, tmp_path: Path) -
 
 def test_metrics_file_forms(tmp_path: Path) -> None:
     flat = tmp_path / "flat.json"
-    flat.write_text(json.dumps({"val_unseen/r2r/sr": 1, "val_unseen/score": 3, "test/r2r/ne": None, "run": {"seed": 2}}))
+    data = {"val_unseen/r2r/sr": 1, "val_unseen/score": 3, "test/r2r/ne": None, "run": {"seed": 2}}
+    flat.write_text(json.dumps(data))  # split/score and null (non-finite) metrics are not table cells
     assert read_metrics(flat) == ({"val_unseen/r2r/sr": 1.0}, {"seed": 2})
     nested = tmp_path / "nested.json"
     nested.write_text(json.dumps({"metrics": {"val_unseen": {"r2r": {"sr": 5}}}, "info": {"wall_time_s": 4}}))

@@ -35,7 +35,9 @@ def test_every_table_has_the_papers_shape(specs: dict[str, TableSpec]) -> None:
 
 def test_paper_numbers_as_printed(specs: dict[str, TableSpec]) -> None:
     same = specs["moe_routing"].row("same")
-    assert [p.text for p in same.paper] == ["13.51", "2.90", "73.69", "64.92", "16.32", "5.38", "45.67", "37.95", "15.60", "3.10", "71.43", "43.39"]
+    assert [p.text for p in same.paper] == [
+        "13.51", "2.90", "73.69", "64.92", "16.32", "5.38", "45.67", "37.95", "15.60", "3.10", "71.43", "43.39"
+    ]  # fmt: skip
     assert specs["data_mixture"].row("r2r").paper[8].text == "15.30"  # trailing zero kept
     main_same = specs["main"].row("same")
     assert [None if p is None else p.text for p in main_same.paper][:4] == ["6.94", "7.07", "50.5", "51.2"]

@@ -20,7 +20,9 @@ import numpy as np
 from samenav.tables.collect import TableResult
 from samenav.tables.render import metric_name
 
-ROUTING_STATS_FILE = "routing_stats.json"
+# What the trainer writes into a run folder, best first: the final evaluation of the selected checkpoint, then the last
+# validation during training (``{"step": N, "counts": ...}``).
+ROUTING_STATS_FILES = ("routing_eval.json", "routing_val.json")
 
 
 def table_figure(table: TableResult, path: Path) -> Path | None:
@@ -100,6 +102,8 @@ def parse_routing_stats(data: Mapping[str, Any]) -> RoutingStats:
     """
     if not isinstance(data, Mapping):
         raise ValueError(f"routing stats: expected a JSON object, got {type(data).__name__}")
+    if isinstance(data.get("counts"), Mapping):  # routing_val.json / routing_train.json
+        data = data["counts"]
     tasks = data["tasks"] if isinstance(data.get("tasks"), Mapping) else data
     usage: dict[tuple[str, str], np.ndarray] = {}
     for task, per_branch in tasks.items():
@@ -127,7 +131,15 @@ def parse_routing_stats(data: Mapping[str, Any]) -> RoutingStats:
 
 
 def load_routing_stats(path: Path) -> RoutingStats:
-    return parse_routing_stats(json.loads(Path(path).read_text()))
+    try:
+        return parse_routing_stats(json.loads(Path(path).read_text()))
+    except (ValueError, KeyError) as e:  # JSONDecodeError is a ValueError
+        raise ValueError(f"{path}: {e}") from e
+
+
+def find_routing_stats(run_dir: Path) -> Path | None:
+    """The best routing-statistics file a run folder has (see ``ROUTING_STATS_FILES``), or None."""
+    return next((Path(run_dir) / f for f in ROUTING_STATS_FILES if (Path(run_dir) / f).is_file()), None)
 
 
 def routing_figure(stats: RoutingStats, path: Path, title: str = "") -> Path:

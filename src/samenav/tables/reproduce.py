@@ -11,10 +11,13 @@ short profiles, in this process (``launcher=inprocess``: one Hydra compose + tra
 interpreter and torch import per row). A failed job does not stop the others: its row is rendered as failed with
 the reason (the tail of its stderr), and the exit status is 1.
 
-Options (``key=value``): profile, seeds, tables, jobs (parallel subprocesses), timeout_s, force (rerun finished
-runs), dry_run (print the plan), collect_only (render from what exists), launcher, train_overrides (appended to
-every training command, e.g. ``train_overrides=[trainer=gpu]``), train_module (default samenav.train), specs_dir,
-runs_dir, results_dir, conf_dir.
+A run that was killed after writing ``checkpoints/last.ckpt`` continues from it (``ckpt_path=last``).
+
+Options (``key=value``): profile, seeds, tables, only (run only these sources, ``only=[moe_routing/same]``; the
+tables still show every row), jobs (parallel subprocesses), timeout_s, force (rerun finished runs), dry_run (print
+the plan), collect_only (render from what exists), launcher, train_overrides (appended to every training command;
+default ``[logger=csv]``, e.g. ``train_overrides=[logger=csv,trainer=gpu]``), train_module (default samenav.train),
+specs_dir, runs_dir, results_dir.
 """
 
 from __future__ import annotations
@@ -50,6 +53,7 @@ PROFILE_DEFAULTS: dict[str, dict[str, Any]] = {
 STDOUT_LOG = "reproduce.stdout.log"
 STDERR_LOG = "reproduce.stderr.log"
 _TAIL_LINES = 25
+LAST_CKPT = Path("checkpoints") / "last.ckpt"  # where the trainer keeps the checkpoint `ckpt_path=last` resumes
 
 
 @dataclass(frozen=True)
@@ -59,18 +63,18 @@ class Options:
     profile: str = "smoke"
     seeds: tuple[int, ...] = ()
     tables: tuple[str, ...] = ()
+    only: tuple[str, ...] = ()
     jobs: int = 1
     timeout_s: float | None = None
     force: bool = False
     dry_run: bool = False
     collect_only: bool = False
     launcher: str = ""
-    train_overrides: tuple[str, ...] = ()
+    train_overrides: tuple[str, ...] = ("logger=csv",)  # metrics.json holds the results; no wandb folder per row
     train_module: str = "samenav.train"
     specs_dir: Path = ROOT / "experiments" / "specs"
     runs_dir: Path = ROOT / "experiments" / "runs"
     results_dir: Path = ROOT / "experiments" / "results"
-    conf_dir: Path = ROOT / "conf"
 
 
 def parse_options(argv: Sequence[str]) -> Options:
@@ -85,7 +89,7 @@ def parse_options(argv: Sequence[str]) -> Options:
     defaults = PROFILE_DEFAULTS.get(profile, {"seeds": (0,), "timeout_s": None, "launcher": "subprocess"})
     values: dict[str, Any] = {"profile": profile, **defaults}
     for k, v in cli.items():
-        if k in ("seeds", "tables", "train_overrides"):
+        if k in ("seeds", "tables", "only", "train_overrides"):
             v = [v] if not isinstance(v, list) else v
             v = tuple(int(x) for x in v) if k == "seeds" else tuple(str(x) for x in v)
         elif k.endswith("_dir"):
@@ -138,14 +142,23 @@ def plan(specs: dict[str, TableSpec], opts: Options) -> tuple[list[Job], list[Jo
             src = source(specs[t], row)
             if src is not None and src not in sources:
                 sources.append(src)
+    if opts.only:
+        wanted = [tuple(o.split("/", 1)) for o in opts.only]
+        bad = [o for o, w in zip(opts.only, wanted) if w not in sources]
+        if bad:
+            raise SystemExit(f"reproduce: only={bad} are not run rows of the selected tables; run rows: "
+                             + ", ".join("/".join(s) for s in sources))  # fmt: skip
+        sources = [s for s in sources if s in wanted]
     todo, done = [], []
     for table, rid in sources:
         spec, row = specs[table], specs[table].row(rid)
         for seed in opts.seeds:
             path = run_dir(opts.runs_dir, opts.profile, table, rid, seed).resolve()
-            overrides = (*row_overrides(spec, row, opts.profile, seed, opts.train_overrides), f"hydra.run.dir={path}")
-            job = Job(spec, row, seed, path, overrides, opts.train_module)
             finished = read_run(path, seed).status == "done"
+            resume = ("ckpt_path=last",) if not opts.force and not finished and (path / LAST_CKPT).is_file() else ()
+            overrides = (*row_overrides(spec, row, opts.profile, seed, opts.train_overrides), *resume,
+                         f"hydra.run.dir={path}")  # fmt: skip
+            job = Job(spec, row, seed, path, overrides, opts.train_module)
             (done if finished and not opts.force else todo).append(job)
     return todo, done
 
@@ -201,7 +214,7 @@ def run_subprocess(job: Job, timeout_s: float | None) -> dict[str, Any]:
     return _record(job, "done", started, rc=0)
 
 
-def run_inprocess(job: Job, conf_dir: Path) -> dict[str, Any]:
+def run_inprocess(job: Job) -> dict[str, Any]:
     """Run one job in this process: compose the config like the CLI would, then call the training function."""
     import traceback
 
@@ -210,7 +223,7 @@ def run_inprocess(job: Job, conf_dir: Path) -> dict[str, Any]:
     try:
         from samenav.tables.inprocess import train_inprocess
 
-        train_inprocess(conf_dir, list(job.overrides), job.path)
+        train_inprocess(job.overrides, job.path)
     except BaseException as e:  # a failing row must not end the sweep
         if isinstance(e, KeyboardInterrupt):
             raise
@@ -228,10 +241,7 @@ def run_jobs(jobs: Sequence[Job], opts: Options, log: Callable[[str], None] = pr
     def one(i_job: tuple[int, Job]) -> dict[str, Any]:
         i, job = i_job
         log(f"[{i + 1}/{len(jobs)}] {job.name}: {shlex.join(job.overrides)}")
-        if opts.launcher == "inprocess":
-            record = run_inprocess(job, opts.conf_dir)
-        else:
-            record = run_subprocess(job, opts.timeout_s)
+        record = run_inprocess(job) if opts.launcher == "inprocess" else run_subprocess(job, opts.timeout_s)
         _write_record(job, record)
         first = (record.get("reason") or "").splitlines()[:1]
         log(f"[{i + 1}/{len(jobs)}] {job.name}: {record['status']} in {format_duration(record['wall_time_s'])}"
@@ -256,7 +266,9 @@ def write_table(table: TableResult, out_dir: Path) -> list[Path]:
     return paths + ([fig] if fig else [])
 
 
-def write_routing_figures(specs: dict[str, TableSpec], tables: Sequence[str], opts: Options) -> list[Path]:
+def write_routing_figures(
+    specs: dict[str, TableSpec], tables: Sequence[str], opts: Options, log: Callable[[str], None] = print
+) -> list[Path]:
     """One expert-usage figure per trained row that wrote routing statistics (summed over its seeds)."""
     out = []
     seen: set[tuple[str, str]] = set()
@@ -266,8 +278,13 @@ def write_routing_figures(specs: dict[str, TableSpec], tables: Sequence[str], op
             if src is None or src in seen:
                 continue
             seen.add(src)
-            files = [run_dir(opts.runs_dir, opts.profile, *src, s) / figures.ROUTING_STATS_FILE for s in opts.seeds]
-            stats = [figures.load_routing_stats(f) for f in files if f.exists()]
+            files = [figures.find_routing_stats(run_dir(opts.runs_dir, opts.profile, *src, s)) for s in opts.seeds]
+            stats = []
+            for f in (f for f in files if f is not None):
+                try:
+                    stats.append(figures.load_routing_stats(f))
+                except ValueError as e:  # a bad file costs its figure, never the tables
+                    log(f"reproduce: skipping routing figure input {e}")
             if stats:
                 path = opts.results_dir / opts.profile / "routing" / f"{src[0]}__{src[1]}.png"
                 title = f"expert usage: {src[0]}/{src[1]}, profile {opts.profile}, seeds {len(stats)}"
@@ -333,7 +350,7 @@ def reproduce(opts: Options, log: Callable[[str], None] = print) -> Summary:
         table = collect_table(specs[t], opts.runs_dir, opts.profile, opts.seeds)
         summary.tables.append(table)
         summary.written += write_table(table, out_dir)
-    summary.written += write_routing_figures(specs, selected, opts)
+    summary.written += write_routing_figures(specs, selected, opts, log)
     summary.written.append(write_index(summary.tables, opts, time.time() - t0, out_dir / "README.md"))
     log(f"reproduce: wrote {len(summary.written)} files under {out_dir} in {format_duration(time.time() - t0)}")
     for f in summary.failed:
