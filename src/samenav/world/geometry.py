@@ -34,6 +34,16 @@ def wrap(angle: float | np.ndarray) -> float | np.ndarray:
     return np.pi - np.mod(np.pi - angle, TWO_PI)
 
 
+def wrap1(angle: float) -> float:
+    """Scalar ``wrap`` (pure Python: the text generators call it hundreds of thousands of times)."""
+    return math.pi - (math.pi - angle) % TWO_PI
+
+
+def heading1(dx: float, dy: float) -> float:
+    """Scalar ``heading_of``."""
+    return math.atan2(dx, dy) % TWO_PI
+
+
 def point_id(heading: float, elevation: float) -> int:
     """The discretized view (0..35) nearest to a direction, ties to the lower index."""
     dh = np.abs(wrap(VIEW_HEADINGS - heading))

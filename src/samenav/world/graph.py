@@ -34,15 +34,18 @@ class HouseGraph:
         self.next = nxt
         self.hops = hops  # edges along the (distance-)shortest path
         self.edge_length = np.where(house.adj, length, 0.0)
+        self._next = nxt.tolist()  # Python lists: path() is called for every sampled episode
+        self._edge = self.edge_length.tolist()
 
     def path(self, s: int, t: int) -> list[int]:
+        nxt = self._next
         out = [s]
         while out[-1] != t:
-            out.append(int(self.next[out[-1], t]))
+            out.append(nxt[out[-1]][t])
         return out
 
     def length(self, path: list[int]) -> float:
-        return float(sum(self.edge_length[a, b] for a, b in zip(path, path[1:])))
+        return float(sum(self._edge[a][b] for a, b in zip(path, path[1:])))
 
     def neighbors(self, v: int) -> np.ndarray:
         return np.flatnonzero(self.house.adj[v])

@@ -54,7 +54,7 @@ def _walk(ctx: HouseContext, s: int, w: int, goals: list[int], goal_set: set[int
     return walk
 
 
-def demonstration(ctx: HouseContext, rng: np.random.Generator, s: int, goals: list[int], tries: int = 24) -> list[int]:
+def demonstration(ctx: HouseContext, rng: np.random.Generator, s: int, goals: list[int], tries: int = 12) -> list[int]:
     """An exploratory walk of about a drawn length: the best of ``tries`` random detours."""
     length = int(rng.integers(DEMO_LEN[0], DEMO_LEN[1] + 1))
     goal_set = set(goals)

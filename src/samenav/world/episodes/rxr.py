@@ -38,10 +38,12 @@ def sample_detour(ctx: HouseContext, rng: np.random.Generator, tries: int = 300)
 
 
 def _timed(text: str, rng: np.random.Generator) -> list[dict[str, Any]]:
-    t = round(float(rng.uniform(0.5, 1.5)), 2)
+    words = text.split()
+    start = round(float(rng.uniform(0.5, 1.5)), 2)
+    durations = np.round(rng.uniform(0.35, 0.45, size=len(words)), 2).tolist()
     out = []
-    for word in text.split():
-        dt = round(float(rng.uniform(0.35, 0.45)), 2)
+    t = start
+    for word, dt in zip(words, durations):
         out.append({"word": word, "start_time": t, "end_time": round(t + dt, 2)})
         t = round(t + dt + 0.05, 2)
     return out

@@ -15,12 +15,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from samenav.world.camera import Camera, SeenObject
-from samenav.world.geometry import heading_of, side_word, turn_word, wrap
+from samenav.world.geometry import heading1, side_word, turn_word, wrap1
 from samenav.world.graph import HouseGraph
 from samenav.world.house import House, Room
 
 BEND_DEG = 45.0  # heading changes below this continue the current leg
 LANDMARK_RANGE = 2.8  # metres: objects worth naming near a viewpoint
+MAX_RANGE = 4.0  # the farthest any generator asks ``salient`` for
 FLAT = frozenset({"rug"})
 
 
@@ -43,33 +44,42 @@ class Describer:
         self.house = house
         self.graph = graph
         self.camera = camera
+        self._xy = house.pos[:, :2].tolist()
+        self._near: dict[int, list[tuple[float, SeenObject]]] = {}
 
     def edge_heading(self, a: int, b: int) -> float:
-        d = self.house.pos[b] - self.house.pos[a]
-        return float(heading_of(d[0], d[1]))
+        pa, pb = self._xy[a], self._xy[b]
+        return heading1(pb[0] - pa[0], pb[1] - pa[1])
 
     def turn_at(self, path: list[int], i: int, heading: float) -> float:
         """Heading change before edge i (i = 0: relative to the start heading); negative = left."""
         prev = heading if i == 0 else self.edge_heading(path[i - 1], path[i])
-        return float(wrap(self.edge_heading(path[i], path[i + 1]) - prev))
+        return wrap1(self.edge_heading(path[i], path[i + 1]) - prev)
 
     def salient(self, v: int, heading: float | None = None, exclude: frozenset[int] = frozenset(),
                 max_dist: float = LANDMARK_RANGE) -> list[SeenObject]:  # fmt: skip
         """Nameable objects near ``v`` in its own room, most salient first (big, close, ahead of ``heading``)."""
-        room = int(self.house.vp_room[v])
+        if max_dist > MAX_RANGE:
+            raise ValueError(f"salient: max_dist {max_dist} beyond the cached range {MAX_RANGE}")
+        cands = self._near.get(v)
+        if cands is None:  # objects of v's own room, nameable, within the largest range asked for, with base scores
+            room = int(self.house.vp_room[v])
+            cands = [(math.sqrt(s.obj.width * s.obj.height) / max(s.distance, 0.5), s) for s in self.camera.seen_objects(v)
+                     if s.distance <= MAX_RANGE and s.obj.category not in FLAT and s.obj.room == room]  # fmt: skip
+            self._near[v] = cands
         out = []
-        for s in self.camera.seen_objects(v):
-            if s.distance > max_dist or s.obj.oid in exclude or s.obj.category in FLAT or s.obj.room != room:
+        ahead = math.radians(60)
+        for score, s in cands:
+            if s.distance > max_dist or s.obj.oid in exclude:
                 continue
-            score = math.sqrt(s.obj.width * s.obj.height) / max(s.distance, 0.5)
-            if heading is not None and abs(wrap(s.heading - heading)) < math.radians(60):
+            if heading is not None and abs(wrap1(s.heading - heading)) < ahead:
                 score *= 1.5
             out.append((score, s.obj.oid, s))
         out.sort(key=lambda t: (-t[0], t[1]))
         return [s for _, _, s in out]
 
     def side_of(self, s: SeenObject, heading: float) -> str:
-        return side_word(float(wrap(s.heading - heading)))
+        return side_word(wrap1(s.heading - heading))
 
     def legs(self, path: list[int], heading: float, rng: np.random.Generator) -> list[Leg]:
         house = self.house
