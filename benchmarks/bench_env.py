@@ -5,8 +5,8 @@ Measured (best of ``--repeats``, CPU, one process):
   beside networkx's all-pairs Dijkstra paths + lengths, what DUET computes per scan;
 - ``load_90x120``: ``Connectivity.load(lazy=False)`` of 90 scans of 120 viewpoints from JSON (parse, checks, APSP);
 - ``env``: ``NavBatchEnv.step`` for batch 16 and 64, each element moving to a random neighbour ("neighbour") or to
-  a random viewpoint of its scan along the shortest path ("far", every hop recorded), with the feature LRU warm
-  ("cached") and with no cache (every observation reads the HDF5 file). ``steps_per_s`` counts batched ``step``
+  a random viewpoint of its scan along the shortest path ("far", every hop recorded), with every viewpoint's features in
+  the LRU ("cached") and with no cache (every observation reads the HDF5 file). ``steps_per_s`` counts batched ``step``
   calls, ``element_steps_per_s`` = batch x that.
 
 The environment runs on the tiny procedural world when ``samenav.world.generate`` exists, else on synthetic scans
@@ -146,13 +146,17 @@ def run_env(env: NavBatchEnv, episodes: list[Episode], far: bool, rng: np.random
 
 
 def bench_env(graphs: Connectivity, views: Path, rng: np.random.Generator, repeats: int) -> dict[str, Any]:
-    starts = [(scan, vp) for scan in graphs for vp in graphs[scan].viewpoints if len(graphs[scan].neighbors(vp))]
+    starts = [(scan, vp) for scan in graphs for vp in graphs[scan].viewpoints]
+    movable = [k for k, (scan, vp) in enumerate(starts) if len(graphs[scan].neighbors(vp))]
     out: dict[str, Any] = {}
     for cache in ("cached", "uncached"):
-        store = FeatureStore(views, cache_size=4096 if cache == "cached" else 0)
+        store = FeatureStore(views, cache_size=len(starts) + 64 if cache == "cached" else 0)
+        if cache == "cached":  # a warm LRU: every viewpoint's features already read once
+            for scan, vp in starts:
+                store[scan, vp]
         env = NavBatchEnv(graphs, store)
         for batch in BATCHES:
-            picks = rng.choice(len(starts), batch)
+            picks = rng.choice(movable, batch)
             episodes = [Episode(task="r2r", instr_id=str(i), scan=starts[k][0], start_vp=starts[k][1], heading=0.0,
                                 instruction="", instr_encoding=(101, 102)) for i, k in enumerate(picks)]  # fmt: skip
             for mode in ("neighbour", "far"):
