@@ -13,6 +13,11 @@ the reason (the tail of its stderr), and the exit status is 1.
 
 A run that was killed after writing ``checkpoints/last.ckpt`` continues from it (``ckpt_path=last``).
 
+On a cluster, ``hydra_launcher=submitit_slurm`` (the optional ``slurm`` extra) sends each job through that Hydra
+launcher as a one-job multirun (``python -m samenav.train -m ... hydra.sweeper.params=null hydra.sweep.dir=<run
+dir>``); ``jobs=N`` keeps N of them queued at once and launcher settings go in ``train_overrides``
+(``train_overrides=[logger=csv,trainer=gpu,hydra.launcher.partition=gpu]``).
+
 Options (``key=value``): profile, seeds, tables, only (run only these sources, ``only=[moe_routing/same]``; the
 tables still show every row), jobs (parallel subprocesses), timeout_s, force (rerun finished runs), dry_run (print
 the plan), collect_only (render from what exists), launcher, train_overrides (appended to every training command;
@@ -35,8 +40,6 @@ from dataclasses import dataclass, field, fields
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
-
-from omegaconf import OmegaConf
 
 from samenav.tables import figures
 from samenav.tables.collect import RUN_FILE, TableResult, collect_table, read_run, run_dir
@@ -70,6 +73,7 @@ class Options:
     dry_run: bool = False
     collect_only: bool = False
     launcher: str = ""
+    hydra_launcher: str = ""  # e.g. submitit_slurm: each job becomes a one-job multirun through that launcher
     train_overrides: tuple[str, ...] = ("logger=csv",)  # metrics.json holds the results; no wandb folder per row
     train_module: str = "samenav.train"
     specs_dir: Path = ROOT / "experiments" / "specs"
@@ -77,29 +81,71 @@ class Options:
     results_dir: Path = ROOT / "experiments" / "results"
 
 
+_LISTS = ("seeds", "tables", "only", "train_overrides")
+_BOOLS = ("force", "dry_run", "collect_only")
+
+
+def split_list(text: str) -> list[str]:
+    """``[a,b=[1,2],c]`` -> ``["a", "b=[1,2]", "c"]``: commas split only outside brackets, so Hydra overrides with
+    list values pass through ``train_overrides`` unchanged. A bare value is a one-element list."""
+    text = text.strip()
+    if text.startswith("[") and text.endswith("]"):
+        text = text[1:-1]
+    items, depth, cur = [], 0, ""
+    for ch in text:
+        depth += (ch in "[{(") - (ch in "]})")
+        if ch == "," and depth == 0:
+            items.append(cur.strip())
+            cur = ""
+        else:
+            cur += ch
+    items.append(cur.strip())
+    return [i for i in items if i]
+
+
+def _value(key: str, text: str) -> Any:
+    try:
+        if key in _LISTS:
+            items = split_list(text)
+            return tuple(int(x) for x in items) if key == "seeds" else tuple(items)
+        if key in _BOOLS:
+            if text.lower() not in ("true", "false", "1", "0"):
+                raise ValueError("expected true or false")
+            return text.lower() in ("true", "1")
+        if key == "jobs":
+            return int(text)
+        if key == "timeout_s":
+            return None if text.lower() in ("null", "none", "") else float(text)
+        if key.endswith("_dir"):
+            return Path(text)
+    except ValueError as e:
+        raise SystemExit(f"reproduce: {key}={text!r}: {e}") from e
+    return text
+
+
 def parse_options(argv: Sequence[str]) -> Options:
-    """``key=value`` arguments (OmegaConf syntax, so ``seeds=[0,1]`` is a list) -> :class:`Options`."""
-    known = {f.name: f for f in fields(Options)}
-    cli = OmegaConf.to_container(OmegaConf.from_dotlist(list(argv)))
-    assert isinstance(cli, dict)
+    """``key=value`` arguments (lists as ``seeds=[0,1]``; see the module docstring) -> :class:`Options`."""
+    known = [f.name for f in fields(Options)]
+    cli: dict[str, str] = {}
+    for arg in argv:
+        key, eq, text = arg.partition("=")
+        if not eq:
+            raise SystemExit(f"reproduce: expected key=value, got {arg!r}; options: {', '.join(known)}")
+        cli[key.strip()] = text
     unknown = sorted(set(cli) - set(known))
     if unknown:
         raise SystemExit(f"reproduce: unknown option(s) {unknown}; valid: {', '.join(known)}")
-    profile = str(cli.get("profile", "smoke"))
+    profile = cli.get("profile", "smoke")
     defaults = PROFILE_DEFAULTS.get(profile, {"seeds": (0,), "timeout_s": None, "launcher": "subprocess"})
     values: dict[str, Any] = {"profile": profile, **defaults}
-    for k, v in cli.items():
-        if k in ("seeds", "tables", "only", "train_overrides"):
-            v = [v] if not isinstance(v, list) else v
-            v = tuple(int(x) for x in v) if k == "seeds" else tuple(str(x) for x in v)
-        elif k.endswith("_dir"):
-            v = Path(str(v))
-        values[k] = v
+    values.update({k: _value(k, v) for k, v in cli.items()})
     opts = Options(**values)
     if opts.launcher not in ("subprocess", "inprocess"):
         raise SystemExit(f"reproduce: launcher must be 'subprocess' or 'inprocess', got {opts.launcher!r}")
     if opts.launcher == "inprocess" and opts.jobs != 1:
         raise SystemExit("reproduce: launcher=inprocess runs one job at a time; use launcher=subprocess with jobs>1")
+    if opts.hydra_launcher and opts.launcher != "subprocess":
+        raise SystemExit("reproduce: hydra_launcher=... submits jobs from subprocesses; use launcher=subprocess")
     if not opts.seeds:
         raise SystemExit("reproduce: seeds is empty")
     return opts
@@ -113,8 +159,9 @@ class Job:
     row: Row
     seed: int
     path: Path
-    overrides: tuple[str, ...]  # everything after `python -m samenav.train`
+    overrides: tuple[str, ...]  # everything after `python -m samenav.train [-m]`
     module: str = "samenav.train"
+    multirun: bool = False
 
     @property
     def name(self) -> str:
@@ -122,12 +169,23 @@ class Job:
 
     @property
     def command(self) -> list[str]:
-        return [sys.executable, "-m", self.module, *self.overrides]
+        return [sys.executable, "-m", self.module, *(["-m"] if self.multirun else []), *self.overrides]
 
 
 def row_overrides(spec: TableSpec, row: Row, profile: str, seed: int, extra: Sequence[str] = ()) -> list[str]:
     """The training overrides of a run row (without ``hydra.run.dir``)."""
     return [f"profile={profile}", f"seed={seed}", f"+experiment={spec.experiment}", *row.overrides, *extra]
+
+
+def output_overrides(path: Path, hydra_launcher: str = "") -> tuple[str, ...]:
+    """Make the run write into ``path``: a plain run, or a one-job multirun through ``hydra_launcher``.
+
+    The multirun drops the experiment's own sweep (``hydra.sweeper.params=null``), so it is this row only.
+    """
+    if not hydra_launcher:
+        return (f"hydra.run.dir={path}",)
+    return ("hydra.sweeper.params=null", f"hydra/launcher={hydra_launcher}", f"hydra.sweep.dir={path}",
+            "hydra.sweep.subdir=.")  # fmt: skip
 
 
 def plan(specs: dict[str, TableSpec], opts: Options) -> tuple[list[Job], list[Job]]:
@@ -157,8 +215,8 @@ def plan(specs: dict[str, TableSpec], opts: Options) -> tuple[list[Job], list[Jo
             finished = read_run(path, seed).status == "done"
             resume = ("ckpt_path=last",) if not opts.force and not finished and (path / LAST_CKPT).is_file() else ()
             overrides = (*row_overrides(spec, row, opts.profile, seed, opts.train_overrides), *resume,
-                         f"hydra.run.dir={path}")  # fmt: skip
-            job = Job(spec, row, seed, path, overrides, opts.train_module)
+                         *output_overrides(path, opts.hydra_launcher))  # fmt: skip
+            job = Job(spec, row, seed, path, overrides, opts.train_module, multirun=bool(opts.hydra_launcher))
             (done if finished and not opts.force else todo).append(job)
     return todo, done
 
@@ -197,7 +255,7 @@ def run_subprocess(job: Job, timeout_s: float | None) -> dict[str, Any]:
     """Run one job as ``python -m samenav.train ...``; logs go to the run directory."""
     job.path.mkdir(parents=True, exist_ok=True)
     started = time.time()
-    env = {**os.environ, "HYDRA_FULL_ERROR": "1"}
+    env = dict(os.environ)  # Hydra's short error message, so the table shows the cause, not a traceback
     out_path, err_path = job.path / STDOUT_LOG, job.path / STDERR_LOG
     with out_path.open("w") as out, err_path.open("w") as err:
         try:
@@ -205,12 +263,14 @@ def run_subprocess(job: Job, timeout_s: float | None) -> dict[str, Any]:
         except subprocess.TimeoutExpired:
             rc = None
     tail = _clean_tail(err_path.read_text(errors="replace"))
+    where = f"log: {err_path}"
     if rc is None:
-        return _record(job, "failed", started, rc=None, reason=f"timed out after {timeout_s:.0f} s\n{tail}")
+        return _record(job, "failed", started, rc=None, reason=f"timed out after {timeout_s:.0f} s ({where})\n{tail}")
     if rc != 0:
-        return _record(job, "failed", started, rc=rc, reason=f"exit status {rc}\n{tail}")
+        return _record(job, "failed", started, rc=rc, reason=f"exit status {rc} ({where})\n{tail}")
     if read_run(job.path, job.seed).status != "done":
-        return _record(job, "failed", started, rc=0, reason=f"exit status 0 but no finished metrics.json\n{tail}")
+        reason = f"exit status 0 but no finished metrics.json ({where})\n{tail}"
+        return _record(job, "failed", started, rc=0, reason=reason)
     return _record(job, "done", started, rc=0)
 
 

@@ -1,0 +1,51 @@
+"""The reproduce command line: Hydra overrides with list values survive ``train_overrides``, bad options fail
+naming the option, profiles bring their seeds, and a cluster launcher turns each job into a one-job multirun."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from samenav.tables.reproduce import output_overrides, parse_options, plan, split_list
+from samenav.tables.spec import TableSpec
+
+
+def test_list_options_split_outside_brackets_only() -> None:
+    assert split_list("[logger=csv,eval_splits=[val_unseen,test],+x={a:1,b:2}]") == [
+        "logger=csv", "eval_splits=[val_unseen,test]", "+x={a:1,b:2}"
+    ]  # fmt: skip
+    assert split_list("moe_routing/same") == ["moe_routing/same"] and split_list("[]") == []
+    opts = parse_options(["profile=quick", "seeds=[3,4]", "train_overrides=[trainer=gpu]", "force=true", "jobs=2"])
+    assert (opts.seeds, opts.train_overrides, opts.force, opts.jobs) == ((3, 4), ("trainer=gpu",), True, 2)
+    assert parse_options(["profile=quick"]).seeds == (0, 1, 2)  # quick: three seeds unless told
+    assert parse_options([]).train_overrides == ("logger=csv",)
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["seedz=[0]"], "unknown option"),
+        (["seeds=[a]"], "seeds="),
+        (["force=maybe"], "force="),
+        (["profile"], "expected key=value"),
+        (["launcher=inprocess", "jobs=2"], "one job at a time"),
+        (["seeds=[]"], "seeds is empty"),
+    ],
+)
+def test_bad_options_name_the_option(argv: list[str], message: str) -> None:
+    with pytest.raises(SystemExit, match=message):
+        parse_options(argv)
+
+
+def test_cluster_launcher_runs_each_row_as_a_one_job_multirun(specs: dict[str, TableSpec], tmp_path: Path) -> None:
+    opts = parse_options(["hydra_launcher=submitit_slurm", f"runs_dir={tmp_path}", "tables=[balance]"])
+    todo, done = plan(specs, opts)
+    assert done == [] and len(todo) == 4  # lambda 0.2, 0.5, 1.0 and Table 2's SAME run (lambda = 0.8)
+    job = todo[0]
+    assert job.command[2:4] == ["samenav.train", "-m"]
+    assert job.overrides[-4:] == output_overrides(job.path, "submitit_slurm")
+    assert "hydra.sweeper.params=null" in job.overrides  # only this row, not the experiment's whole sweep
+    assert f"hydra.sweep.dir={job.path}" in job.overrides and not any("hydra.run.dir" in o for o in job.overrides)
+    with pytest.raises(SystemExit, match="not run rows"):
+        plan(specs, parse_options(["only=[balance/lambda_0_8]", "tables=[balance]"]))

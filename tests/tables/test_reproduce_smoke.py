@@ -1,0 +1,119 @@
+"""``make reproduce-tables PROFILE=smoke`` end to end: the plan covers every row of every table, real training jobs
+feed the tables, one failing job does not lose the others, finished runs are reused, and every table comes out
+with the paper's rows and columns in Markdown, LaTeX and JSON.
+
+The whole smoke sweep (24 training runs) is too slow for CI on two cores, so the real-path test trains one source
+row (Table 2's SAME run, which also backs Tables 3, 6 and 7) with a shortened schedule, makes one row fail, and
+checks the full row / column structure of all tables, the rows it did not run included.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+from samenav.tables.spec import TableSpec, run_rows, source
+
+ROOT = Path(__file__).resolve().parents[2]
+SPECS_DIR = ROOT / "experiments" / "specs"
+# A shortened smoke schedule: 1 step, small evaluation (the profile itself stays smoke).
+FAST = [
+    "logger=csv",
+    "trainer.max_steps=1",
+    "data.batch_size=2",
+    "data.val_max_episodes=2",
+    "eval_splits=[val_unseen]",
+    "++eval_max_episodes=4",
+]
+
+
+def _reproduce(*args: str, timeout: float = 900) -> subprocess.CompletedProcess[str]:
+    cmd = [sys.executable, "-m", "samenav.tables.reproduce", *args]
+    return subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=timeout, check=False)
+
+
+def test_make_target_plans_every_run_row_once_per_seed(specs: dict[str, TableSpec], tmp_path: Path) -> None:
+    args = f"dry_run=true runs_dir={tmp_path / 'runs'} results_dir={tmp_path / 'results'}"
+    out = subprocess.run(
+        ["make", "-s", "reproduce-tables", "PROFILE=smoke", "SEEDS=0,1", f"ARGS={args}", f"PY={sys.executable}"],
+        cwd=ROOT, capture_output=True, text=True, timeout=120, check=True,
+    ).stdout  # fmt: skip
+    sources = [(s.id, r.id) for s, r in run_rows(specs)]
+    assert len(sources) == 24  # Tables 1-4, 6, 7: every row the paper trains, shared SAME runs counted once
+    assert f"{2 * len(sources)} run(s) to do, 0 reused" in out
+    commands = [ln.strip() for ln in out.splitlines() if " -m samenav.train " in ln]
+    assert len(commands) == 2 * len(sources)
+    for table, rid in sources:
+        spec, row = specs[table], specs[table].row(rid)
+        for seed in (0, 1):
+            want = f"-m samenav.train profile=smoke seed={seed} +experiment={spec.experiment}"
+            mine = [c for c in commands if c.endswith(f"/smoke/{table}/{rid}/seed{seed}")]
+            assert len(mine) == 1 and want in mine[0], (table, rid, seed)
+            assert all(o in mine[0] for o in row.overrides)
+    # reused rows (Tables 3, 5, 6, 7 and the supplementary table) are read from their source, never trained twice
+    assert not any("/smoke/balance/lambda_0_8/" in c or "/smoke/continuous/" in c for c in commands)
+
+
+@pytest.mark.slow
+def test_smoke_tables_from_real_runs(specs: dict[str, TableSpec], tiny_world: Path, tmp_path: Path) -> None:
+    specs_dir = tmp_path / "specs"
+    shutil.copytree(SPECS_DIR, specs_dir)
+    balance = yaml.safe_load((specs_dir / "balance.yaml").read_text())
+    balance["rows"][0]["overrides"] = ["moe/routing=no_such_routing"]  # this job fails (before training)
+    (specs_dir / "balance.yaml").write_text(yaml.safe_dump(balance, sort_keys=False))
+    runs, results = tmp_path / "runs", tmp_path / "results"
+    common = [
+        "profile=smoke", f"specs_dir={specs_dir}", f"runs_dir={runs}", f"results_dir={results}",
+        f"train_overrides=[{','.join([*FAST, f'data.root={tiny_world}'])}]",
+    ]  # fmt: skip
+    first = _reproduce(*common, "only=[balance/lambda_0_2,moe_routing/same]")
+    log = first.stdout + first.stderr
+    assert first.returncode == 1, log  # a failed job makes the exit status 1 ...
+    assert "balance/lambda_0_2/seed0: failed" in log and "moe_routing/same/seed0: done" in log, log  # ... not the rest
+
+    out = results / "smoke"
+    for sid, spec in specs.items():
+        js = json.loads((out / f"{sid}.json").read_text())
+        assert [r["id"] for r in js["rows"]] == [r.id for r in spec.rows], sid
+        assert [c["key"] for c in js["columns"]] == [c.key for c in spec.columns], sid
+        assert len(js["claims"]) == len(spec.claims), sid
+        for r in js["rows"]:
+            row = spec.row(r["id"])
+            assert list(r["cells"]) == [c.key_for(row) for c in spec.columns], (sid, r["id"])
+            src = source(spec, row)
+            want = "paper" if src is None else ("done" if src == ("moe_routing", "same") else None)
+            if (sid, r["id"]) == ("balance", "lambda_0_2"):
+                want = "failed"
+            assert r["status"] == (want or "missing"), (sid, r["id"], r["status"])
+        md = (out / f"{sid}.md").read_text()
+        assert md.count("\n| ") == len(spec.rows) + 1 + len(spec.claims) + 1, sid  # the two tables: rows, claims
+        tex = (out / f"{sid}.tex").read_text()
+        assert tex.count("\\\\\n") == len(spec.rows) + 2, sid  # group header + metric header + one per row
+        assert (out / f"{sid}.png").exists() == bool(spec.figure_metrics), sid
+
+    routing = json.loads((out / "moe_routing.json").read_text())
+    same = next(r for r in routing["rows"] if r["id"] == "same")
+    cells = same["cells"]
+    assert all(c["status"] == "ok" and c["n"] == 1 for k, c in cells.items() if k.endswith(("/sr", "/spl", "/tl")))
+    assert all(c["status"] in ("ok", "absent") for c in cells.values())  # absent: metric not scored for that task
+    assert same["wall_time_s"] > 0 and same["seeds_done"] == [0]
+    balance_js = json.loads((out / "balance.json").read_text())
+    failed = next(r for r in balance_js["rows"] if r["id"] == "lambda_0_2")
+    assert "no_such_routing" in failed["failures"]["0"]
+    assert "no_such_routing" in (out / "balance.md").read_text()
+    reused = next(r for r in balance_js["rows"] if r["id"] == "lambda_0_8")
+    assert reused["cells"] == same["cells"]  # Table 7's lambda = 0.8 row is Table 2's SAME run
+    assert list((out / "routing").glob("moe_routing__same.png"))  # expert usage per task and step
+    assert "moe_routing" in (out / "README.md").read_text()
+
+    metrics = runs / "smoke" / "moe_routing" / "same" / "seed0" / "metrics.json"
+    stamp = metrics.stat().st_mtime_ns
+    again = _reproduce(*common, "only=[moe_routing/same]", "tables=[moe_routing]", timeout=300)
+    assert again.returncode == 0, again.stdout + again.stderr
+    assert "0 run(s) to do, 1 reused" in again.stdout and metrics.stat().st_mtime_ns == stamp  # resumable
