@@ -17,23 +17,20 @@ import sys
 from collections.abc import Sequence
 from typing import Any
 
-from hydra import compose, initialize_config_dir
-from hydra.utils import instantiate
 from omegaconf import OmegaConf
 
-from samenav.models.policy import CONF_DIR
+from samenav.models.config import compose_config, instantiate_policy, split_model_override
 from samenav.models.weights import SOURCES, CheckpointShapeError, load_checkpoint, save_policy
 
 
-def compose_config(model: str, overrides: Sequence[str], source: str) -> Any:
-    """The ``model`` and ``moe`` nodes, exactly as the trainer composes them."""
+def conversion_config(model: str, overrides: Sequence[str], source: str) -> Any:
+    """The ``model`` and ``moe`` nodes as the trainer composes them; DUET / ScaleVLN default to dense."""
     extra = list(overrides)
     if source != "same" and not any(o.startswith("moe/routing=") for o in extra):
         extra.append("moe/routing=none")
     if not any(o.startswith("model.text_init=") for o in extra):
         extra.append("model.text_init=null")  # the checkpoint provides the text encoder
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
-        return compose(config_name=None, overrides=[f"+model={model}", "+moe=default", *extra])
+    return compose_config(model, extra)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -45,19 +42,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("overrides", nargs="*", help="model=<config> out=<path> and Hydra overrides")
     args = parser.parse_intermixed_args(argv)
 
-    out, model, rest = None, "duet_base", []
-    for item in args.overrides:
-        if item.startswith("out="):
-            out = item.removeprefix("out=")
-        elif item.startswith("model="):
-            model = item.removeprefix("model=")
-        else:
-            rest.append(item)
-    if not out:
+    outs = [o.removeprefix("out=") for o in args.overrides if o.startswith("out=")]
+    if not outs or not outs[-1]:
         parser.error("out=DST is required")
+    out = outs[-1]
+    try:
+        model, rest = split_model_override([o for o in args.overrides if not o.startswith("out=")], "duet_base")
+    except ValueError as err:
+        parser.error(str(err))
 
-    cfg = compose_config(model, rest, args.source)
-    policy = instantiate(cfg.model, moe=cfg.moe, _convert_="all")
+    cfg = conversion_config(model, rest, args.source)
+    policy = instantiate_policy(cfg)
     try:
         report = load_checkpoint(policy, args.src, source=args.source)
     except CheckpointShapeError as err:

@@ -21,7 +21,6 @@ from .inputs import (
     masked_mean,
 )
 from .moe import POSITIONS, ROUTING_TYPES, MoEConfig, MoEFFN, MoELinear, Router, balance_loss
-from .params import ParamCount, count_parameters
 from .policy import SAMEPolicy, build_policy, dynamic_fusion
 from .routing import RoutingFeature
 from .routing_stats import RoutingStats
@@ -34,6 +33,15 @@ from .weights import (
     load_policy,
     save_policy,
 )
+
+
+def __getattr__(name: str) -> object:
+    """``ParamCount`` / ``count_parameters`` load lazily, so ``python -m samenav.models.params`` runs cleanly."""
+    if name in ("ParamCount", "count_parameters"):
+        from . import params
+
+        return getattr(params, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 __all__ = [
     "POSITIONS",

@@ -1,7 +1,12 @@
 """Parameter counts per configuration: total, and active per navigation step (only top-k of E experts run).
 
-``python -m samenav.models.params`` prints the table for duet_base / small / tiny x positions x dense / 8 experts.
-Models are built on the ``meta`` device, so even the paper size costs no memory.
+    python -m samenav.models.params                                   # table: duet_base / small / tiny x positions
+    python -m samenav.models.params model=small moe/position=query    # one configuration, trainer override syntax
+    python -m samenav.models.params model=duet_base moe/routing=token moe/position=ffn moe.num_experts=16
+
+"Active" counts what one sample uses at one step: every non-expert parameter plus ``top_k / E`` of each expert
+stack (a routed sample runs k of the E experts). Models are built on the ``meta`` device, so even the paper size
+costs no memory.
 """
 
 from __future__ import annotations
@@ -65,13 +70,41 @@ def format_table(rows: list[dict[str, object]]) -> str:
     return "\n".join(lines)
 
 
+def count_composed(overrides: Sequence[str]) -> tuple[str, MoEConfig, ParamCount, ParamCount]:
+    """Count the configuration the overrides compose (default model ``small``) and its dense counterpart."""
+    from .config import compose_config, instantiate_policy, split_model_override
+
+    model, rest = split_model_override(overrides, default="small")
+    cfg = compose_config(model, rest)
+    with torch.device("meta"):
+        policy = instantiate_policy(cfg, text_init=None)
+    return model, policy.moe_config, count_parameters(policy), count_config(model)
+
+
+def describe(model: str, moe: MoEConfig, count: ParamCount, dense: ParamCount) -> str:
+    what = (f"routing={moe.routing} position={moe.position} experts={moe.num_experts} top_k={moe.top_k}"
+            if moe.enabled else "dense (moe/routing=none)")
+    return (f"model={model} {what}\n"
+            f"  total params     {count.total:>12,d}  ({_m(count.total)})\n"
+            f"  active per step  {count.active:>12,d}  ({_m(count.active)})\n"
+            f"  in expert stacks {count.experts:>12,d}  ({_m(count.experts)})\n"
+            f"  dense {model:9s}  {dense.total:>12,d}  ({_m(dense.total)}); MoE adds {_m(count.total - dense.total)}")
+
+
 def main(argv: Sequence[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(prog="python -m samenav.models.params", description=__doc__)
-    parser.add_argument("--models", nargs="+", default=["duet_base", "small", "tiny"])
-    parser.add_argument("--num-experts", type=int, default=8)
-    parser.add_argument("--top-k", type=int, default=2)
+    parser = argparse.ArgumentParser(prog="python -m samenav.models.params", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("overrides", nargs="*", help="model=<config> and Hydra overrides (moe/position=..., ...)")
+    parser.add_argument("--num-experts", type=int, default=8, help="experts in the table (no overrides)")
+    parser.add_argument("--top-k", type=int, default=2, help="top-k in the table (no overrides)")
     args = parser.parse_args(argv)
-    print(format_table(table(args.models, args.num_experts, args.top_k)))
+    if args.overrides:
+        try:
+            print(describe(*count_composed(args.overrides)))
+        except ValueError as err:
+            parser.error(str(err))
+    else:
+        print(format_table(table(num_experts=args.num_experts, top_k=args.top_k)))
 
 
 if __name__ == "__main__":

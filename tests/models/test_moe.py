@@ -1,0 +1,154 @@
+"""The MoE block: router (softmax over experts, top-k, renormalised), dispatch/combine, balance loss, bad config."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+import torch.nn.functional as F
+
+from samenav.models import POSITIONS, ROUTING_TYPES, MoEConfig, MoEFFN, MoELinear, Router, RoutingInfo, balance_loss
+
+
+def decision(probs: torch.Tensor, k: int, mask: torch.Tensor | None = None) -> RoutingInfo:
+    w, idx = probs.topk(k, dim=-1)
+    return RoutingInfo(probs=probs, topk_idx=idx, topk_weight=w / w.sum(-1, keepdim=True), mask=mask)
+
+
+# -- router --------------------------------------------------------------------------------------------------------
+def test_router_softmax_runs_over_experts_per_sample() -> None:
+    torch.manual_seed(0)
+    router = Router(hidden_size=16, num_experts=8, top_k=2)
+    x = torch.randn(5, 16)
+    route = router(x)
+    assert torch.allclose(route.probs.sum(-1), torch.ones(5))
+    alone = router(x[2:3])  # the SAME release normalised over the batch: a sample's probs depended on the others
+    assert torch.allclose(alone.probs, route.probs[2:3])
+    assert torch.equal(alone.topk_idx, route.topk_idx[2:3])
+
+
+def test_router_topk_weights_are_renormalised_over_the_chosen_experts() -> None:
+    torch.manual_seed(1)
+    router = Router(hidden_size=16, num_experts=8, top_k=2)
+    route = router(torch.randn(6, 16))
+    expected_idx = route.probs.argsort(dim=-1, descending=True)[:, :2]
+    assert torch.equal(route.topk_idx.sort(-1).values, expected_idx.sort(-1).values)
+    chosen = route.probs.gather(1, route.topk_idx)
+    assert torch.allclose(route.topk_weight, chosen / chosen.sum(-1, keepdim=True))
+    assert torch.allclose(route.topk_weight.sum(-1), torch.ones(6))
+
+
+# -- balance loss: L = N * sum_i F_i * D_i, F_i = share of the rows*k assignments, D_i = mean probability -----------
+def test_balance_loss_is_one_for_a_perfectly_uniform_router() -> None:
+    n, k = 8, 2
+    probs = torch.full((16, n), 1.0 / n)
+    idx = torch.arange(16 * k).reshape(16, k) % n  # every expert chosen equally often
+    info = RoutingInfo(probs=probs, topk_idx=idx, topk_weight=torch.full((16, k), 0.5))
+    assert balance_loss(info).item() == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize("k", [1, 2, 4])
+def test_balance_loss_is_n_over_k_when_everything_goes_to_one_expert(k: int) -> None:
+    n = 8
+    probs = torch.zeros(10, n)
+    probs[:, 0] = 1.0
+    idx = torch.arange(k).expand(10, k)  # expert 0 (probability 1) and k - 1 others with probability 0
+    info = RoutingInfo(probs=probs, topk_idx=idx, topk_weight=torch.full((10, k), 1.0 / k))
+    # F_0 = 1/k, D_0 = 1, all other D_i = 0  ->  N * (1/k)
+    assert balance_loss(info).item() == pytest.approx(n / k)
+
+
+def test_balance_loss_ignores_padding_rows_and_only_d_carries_gradient() -> None:
+    logits = torch.randn(6, 4, requires_grad=True)
+    probs = logits.softmax(-1)
+    mask = torch.tensor([True, True, True, False, False, False])
+    full = balance_loss(decision(probs, 2, mask))
+    real = balance_loss(decision(probs[:3], 2))
+    assert torch.allclose(full, real)
+    full.backward()
+    assert logits.grad is not None and logits.grad[3:].abs().sum() == 0 and logits.grad[:3].abs().sum() > 0
+
+
+def test_balance_loss_matches_the_formula_on_a_hand_made_case() -> None:
+    probs = torch.tensor([[0.7, 0.2, 0.1], [0.1, 0.6, 0.3]])
+    info = decision(probs, 1)  # choices: expert 0, expert 1
+    fraction = torch.tensor([0.5, 0.5, 0.0])
+    mean_prob = torch.tensor([0.4, 0.4, 0.2])
+    assert balance_loss(info).item() == pytest.approx(3 * float((fraction * mean_prob).sum()))
+
+
+# -- dispatch / combine --------------------------------------------------------------------------------------------
+def reference_linear(moe: MoELinear, x: torch.Tensor, idx: torch.Tensor, w: torch.Tensor) -> torch.Tensor:
+    """sum_j w_j * expert_{idx_j}(x), sample by sample."""
+    out = []
+    for b in range(x.shape[0]):
+        out.append(sum(w[b, j] * F.linear(x[b], moe.weight[idx[b, j]], moe.bias[idx[b, j]])
+                       for j in range(idx.shape[1])))
+    return torch.stack(out)
+
+
+def test_moe_linear_per_sample_routing_equals_the_weighted_sum_of_the_chosen_experts() -> None:
+    torch.manual_seed(0)
+    moe = MoELinear(12, 10, num_experts=6)
+    torch.nn.init.normal_(moe.bias)
+    x = torch.randn(4, 7, 12)
+    route = decision(torch.randn(4, 6).softmax(-1), 2)
+    assert torch.allclose(moe(x, route), reference_linear(moe, x, route.topk_idx, route.topk_weight), atol=1e-5)
+
+
+def test_moe_linear_token_routing_sends_each_token_to_its_own_experts() -> None:
+    torch.manual_seed(0)
+    moe = MoELinear(12, 10, num_experts=6)
+    x = torch.randn(3, 5, 12)
+    route = decision(torch.randn(3, 5, 6).softmax(-1), 2)
+    out = moe(x, route)
+    for b in range(3):
+        for t in range(5):
+            want = sum(route.topk_weight[b, t, j] * moe.expert(int(route.topk_idx[b, t, j]), x[b, t])
+                       for j in range(2))
+            assert torch.allclose(out[b, t], want, atol=1e-5)
+
+
+def test_moe_ffn_expert_is_a_whole_post_ln_ffn_and_padding_rows_are_skipped() -> None:
+    torch.manual_seed(0)
+    ffn = MoEFFN(8, 16, num_experts=4, dropout=0.0, eps=1e-12).eval()
+    x = torch.randn(2, 5, 8)
+    mask = torch.tensor([[True] * 5, [True, True, False, False, False]])
+    route = decision(torch.randn(2, 4).softmax(-1), 2)
+    out = ffn(x, route, mask)
+    for b in range(2):
+        for t in range(5):
+            if not mask[b, t]:
+                assert torch.equal(out[b, t], torch.zeros(8))
+                continue
+            want = sum(route.topk_weight[b, j] * ffn.expert(int(route.topk_idx[b, j]), x[b, t]) for j in range(2))
+            assert torch.allclose(out[b, t], want, atol=1e-5)
+
+
+def test_every_expert_tensor_gets_a_gradient_even_when_an_expert_was_not_chosen() -> None:
+    moe = MoELinear(4, 4, num_experts=8)
+    route = decision(torch.tensor([[0.5, 0.3, 0.2, 0, 0, 0, 0, 0]]), 2)
+    moe(torch.randn(1, 3, 4), route).sum().backward()
+    assert moe.weight.grad is not None
+    assert moe.weight.grad[2:].abs().sum() == 0 and moe.weight.grad[:2].abs().sum() > 0
+
+
+# -- bad config ----------------------------------------------------------------------------------------------------
+def test_unknown_routing_fails_listing_the_valid_choices() -> None:
+    with pytest.raises(ValueError) as err:
+        MoEConfig(routing="expert_choice")
+    assert "expert_choice" in str(err.value)
+    assert all(choice in str(err.value) for choice in ROUTING_TYPES)
+
+
+def test_unknown_position_fails_listing_the_valid_choices() -> None:
+    with pytest.raises(ValueError) as err:
+        MoEConfig(routing="multi", position="output")
+    assert all(choice in str(err.value) for choice in POSITIONS)
+
+
+def test_unknown_moe_key_and_impossible_top_k_fail_clearly() -> None:
+    with pytest.raises(ValueError, match="num_expert"):
+        MoEConfig.from_any({"routing": "multi", "num_expert": 8})
+    with pytest.raises(ValueError, match="top_k"):
+        MoEConfig(routing="multi", num_experts=2, top_k=3)
+
