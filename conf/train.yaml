@@ -17,12 +17,14 @@ defaults:
 
 task_name: train
 seed: 0
+torch_threads: null         # intra-op CPU threads (null = torch's default); 1 on a busy shared machine
 ckpt_path: null            # a .ckpt to resume from, or `last` (this run dir's checkpoints/last.ckpt)
 init_from: null            # weights to initialise the policy from (no optimizer state)
 init_source: samenav       # its format: samenav | duet | scalevln | same
 evaluate: true             # evaluate the best checkpoint on every task and split after training
 eval_splits: [val_seen, val_unseen, test]
 eval_batch_size: ${data.val_batch_size}
+eval_max_episodes: null    # cap per task and split of the final evaluation (null = every episode)
 optim:
   lr: 1.0e-5
   weight_decay: 0.01

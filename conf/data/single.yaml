@@ -1,6 +1,5 @@
-# One task: `data=single data.task=reverie` (val_tasks follow; scalevln has no validation splits).
+# One task: `data=single data.train_tasks=reverie` (validated on the same task; scalevln has no validation splits).
 defaults:
   - seven_tasks
-task: r2r
-train_tasks: ${data.task}
+train_tasks: r2r
 val_tasks: null            # null = the training tasks that have validation splits

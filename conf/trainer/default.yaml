@@ -1,5 +1,5 @@
-# Lightning Trainer arguments (any key here or `trainer.<arg>=...` on the command line is passed to
-# lightning.pytorch.Trainer). Training is step-based: the loader is endless, trainer.max_steps ends training.
+# Lightning Trainer arguments: every key is passed to lightning.pytorch.Trainer (`trainer.<arg>=...`; an argument not
+# listed here: `+trainer.<arg>=...`). Training is step-based: the loader is endless, trainer.max_steps ends training.
 _target_: lightning.pytorch.Trainer
 default_root_dir: ${paths.output_dir}
 max_steps: 20000
@@ -14,3 +14,13 @@ precision: 32-true
 deterministic: false
 use_distributed_sampler: false  # samenav's step sampler shards batches itself (same task on every rank)
 enable_progress_bar: true
+enable_model_summary: true
+enable_checkpointing: true
+fast_dev_run: false             # true / N: N training and validation batches, no checkpoints or loggers
+min_steps: null
+limit_train_batches: null
+limit_val_batches: null         # per validation loader: a fraction or a number of batches
+accumulate_grad_batches: 1
+detect_anomaly: false
+profiler: null                  # simple | advanced | pytorch
+benchmark: null

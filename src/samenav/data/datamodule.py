@@ -333,6 +333,10 @@ class NavDataModule(L.LightningDataModule):
             persistent_workers=False,
         )
 
+    def transfer_batch_to_device(self, batch: Any, device: Any, dataloader_idx: int) -> Any:
+        """Batches are lists of (frozen) Episodes; rollouts put tensors on the device step by step."""
+        return batch
+
     def task_at(self, step: int) -> str:
         return self._train_set.task_at(step) if self._train_set is not None else "?"
 

@@ -115,10 +115,6 @@ class NavLightningModule(L.LightningModule):
         tasks = {ep.task for ep in episodes}
         return self.max_steps(next(iter(tasks)), train) if len(tasks) == 1 else None
 
-    def transfer_batch_to_device(self, batch: Any, device: torch.device, dataloader_idx: int) -> Any:
-        """Batches are lists of (frozen) Episodes; rollouts put tensors on the device step by step."""
-        return batch
-
     # -- training --------------------------------------------------------------------------------------------
     def on_train_batch_start(self, batch: Any, batch_idx: int) -> None:
         s = step_seed(self.seed, self.global_step, self.global_rank)

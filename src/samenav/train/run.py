@@ -116,6 +116,13 @@ def resolved_config(cfg: DictConfig) -> dict[str, Any]:
             for k, v in cfg.items_ex(resolve=False) if k != "hydra"}  # fmt: skip
 
 
+def set_threads(cfg: DictConfig) -> None:
+    """``torch_threads``: small models on an oversubscribed CPU run far faster single-threaded."""
+    threads = cfg.get("torch_threads")
+    if threads:
+        torch.set_num_threads(int(threads))
+
+
 def eval_device(cfg: DictConfig) -> torch.device:
     accel = str(OmegaConf.select(cfg, "trainer.accelerator", default="cpu"))
     return torch.device("cuda" if accel in ("gpu", "cuda", "auto") and torch.cuda.is_available() else "cpu")
@@ -129,6 +136,7 @@ def train(cfg: DictConfig) -> dict[str, Any]:
     metrics_path = out / METRICS_FILE
     run = run_record(cfg)
     L.seed_everything(int(cfg.seed), workers=True, verbose=False)
+    set_threads(cfg)
 
     # everything that can be wrong with the input fails here, before a file is written
     dm = build_datamodule(cfg)
