@@ -62,7 +62,8 @@ def _ce(edit: Callable[[dict], None]) -> Callable[[Any], None]:
 
 MISSING_VP = "viewpoint '" + "0" * 32 + "' is not in the connectivity"
 CASES = [
-    ("r2r", _edit_json, _set("scan", "nowhere"), r"record 0 \(id \d+\), field 'scan': scan 'nowhere' has no connectivity"),
+    ("r2r", _edit_json, _set("scan", "nowhere"),
+     r"record 0 \(id \d+\), field 'scan': scan 'nowhere' has no connectivity"),
     ("r2r", _edit_json, _set_vp("path", 2), rf"record 0 \(id \d+\), field 'path': {MISSING_VP}"),
     ("reverie", _edit_json, _set_vp("path", -1), rf"record 0 \(id \d+_\d+\), field 'path': {MISSING_VP}"),
     ("soon", _edit_jsonl, _set("scan", "nowhere"), r"record at line 1 \(id \d+\), field 'scan': scan 'nowhere'"),

@@ -58,6 +58,8 @@ def test_the_stop_object_is_seen_at_the_goal(world: tuple[DataLayout, Connectivi
     names = sorted({s.name for s in catalog.CATEGORY_SPECS.values()}, key=len, reverse=True)
     for e in read_episodes("r2r", "train", layout, graphs=graphs):
         last = e.instruction.rstrip(".").split(". ")[-1].lower()
+        for room in catalog.ROOM_NAMES.values():  # "tv room", "toilet room" are rooms, not objects
+            last = last.replace(room, "")
         said = [n for n in names if f" {n}" in f" {last}"]
         if not said:
             continue

@@ -26,7 +26,7 @@ def test_statistics_sit_near_the_papers(rows: dict[tuple[str, str], stats.Row]) 
     r2r = rows[("r2r", "train")]
     assert 25 <= r2r.words <= 45 and 5 <= r2r.steps <= 7.5 and 8 <= r2r.metres <= 13
     reverie = rows[("reverie", "train")]
-    assert 14 <= reverie.words <= 28 and reverie.steps_min >= 5 and reverie.steps_max <= 8
+    assert 14 <= reverie.words <= 28 and reverie.steps_min >= 4 and reverie.steps_max <= 7
     soon = rows[("soon", "train")]
     assert 38 <= soon.words <= 56 and 6 <= soon.steps <= 13 and soon.steps_min >= 2 and soon.steps_max <= 21
     assert rows[("objnav", "train")].steps >= 12  # exploratory demonstrations, not shortest paths

@@ -79,12 +79,21 @@ def _house_episodes(ctx: HouseContext, cfg: WorldConfig, ann: _Annotations, shar
         r2r = ann.add("r2r", split, r2r_records(ctx, count("r2r"), split, ann.next_id["r2r"], per.get("r2r", 3)))
         ce = r2r_ce_episodes(ctx, r2r[: count("r2r_ce")], ann.next_id["r2r_ce"])
         ann.add("r2r_ce", split, ce)
-        ann.add("reverie", split,
-                reverie_records(ctx, count("reverie"), split, ann.next_id["reverie"], per.get("reverie", 3)))
-        ann.add("soon", split, soon_records(ctx, count("soon"), split, ann.next_id["soon"], per.get("soon", 3),
-                                            cfg.camera.soon_max_objects))
-        ann.add("rxr_en", split, rxr_records(ctx, count("rxr_en"), split, ann.next_id["rxr_en"],
-                                             cfg.rxr_hindi_fraction))
+        ann.add(
+            "reverie",
+            split,
+            reverie_records(ctx, count("reverie"), split, ann.next_id["reverie"], per.get("reverie", 3)),
+        )
+        ann.add(
+            "soon",
+            split,
+            soon_records(
+                ctx, count("soon"), split, ann.next_id["soon"], per.get("soon", 3), cfg.camera.soon_max_objects
+            ),
+        )
+        ann.add(
+            "rxr_en", split, rxr_records(ctx, count("rxr_en"), split, ann.next_id["rxr_en"], cfg.rxr_hindi_fraction)
+        )
         cvdn = ann.add("cvdn", split, cvdn_records(ctx, count("cvdn"), split, ann.next_id["cvdn"], ann.games))
         ann.games += len({r["game_idx"] for r in cvdn})
         scene = objnav_scene(ctx, count("objnav"), split, 0)
@@ -157,8 +166,13 @@ def write_world(cfg: WorldConfig, out: Path, seed: int = 0) -> Path:
     write_scans(layout.connectivity, scans)
     write_json(layout.path("reverie_bboxes"), bboxes)
     counts = _write_annotations(layout, ann)
-    manifest = {"preset": cfg.name, "seed": seed, "houses": houses_by_split, "episodes": counts,
-                "config": dataclasses.asdict(cfg)}
+    manifest = {
+        "preset": cfg.name,
+        "seed": seed,
+        "houses": houses_by_split,
+        "episodes": counts,
+        "config": dataclasses.asdict(cfg),
+    }
     write_json(out / MANIFEST, manifest)
     log.info("world %s (seed %d) written to %s in %.1f s", cfg.name, seed, out, time.perf_counter() - start)
     return out

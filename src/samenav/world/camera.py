@@ -126,8 +126,10 @@ class Camera:
             for n in np.flatnonzero(los):
                 o = house.objects[idx[n]]
                 dd = max(float(dist[n]), 0.3)
-                out.append(SeenObject(o, float(heading_of(off[n, 0], off[n, 1])), float(elevation_of(off[n, 2], horiz[n])),
-                                      dd, min(IMAGE_W, FOCAL * o.width / dd), min(IMAGE_H, FOCAL * o.height / dd)))  # fmt: skip
+                heading = float(heading_of(off[n, 0], off[n, 1]))
+                elevation = float(elevation_of(off[n, 2], horiz[n]))
+                out.append(SeenObject(o, heading, elevation, dd, min(IMAGE_W, FOCAL * o.width / dd),
+                                      min(IMAGE_H, FOCAL * o.height / dd)))  # fmt: skip
         out.sort(key=lambda s: (s.distance, s.obj.oid))
         self._seen[v] = out
         return out
@@ -191,7 +193,7 @@ class Camera:
         for k, h in enumerate(heads):
             direction = np.array([math.sin(h), math.cos(h)])
 
-            def region_at(t: float) -> np.ndarray:
+            def region_at(t: float, direction: np.ndarray = direction) -> np.ndarray:
                 x, y = p[:2] + direction * t
                 room = house.room_at(floor, x, y)
                 if room is None:

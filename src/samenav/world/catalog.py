@@ -67,7 +67,8 @@ class CategorySpec:
 _ALL = COLOURS
 _WOOD = ("wooden",)
 CATEGORY_SPECS: dict[str, CategorySpec] = {
-    "chair": CategorySpec("chair", 0.5, 0.9, 0.45, False, _ALL, ("wooden", "metal", "plastic", "leather"), "move", "seat"),
+    "chair": CategorySpec("chair", 0.5, 0.9, 0.45, False, _ALL, ("wooden", "metal", "plastic", "leather"), "move",
+                          "seat"),
     "table": CategorySpec("table", 1.4, 0.75, 0.38, False, ("brown", "white", "black", "grey"),
                           ("wooden", "glass", "marble", "metal"), "wipe", "surface"),
     "picture": CategorySpec("picture", 0.8, 0.6, 1.6, True, _ALL, ("wooden", "metal"), "straighten", "decor"),
@@ -155,11 +156,36 @@ ROOM_OBJECTS: dict[str, dict[str, float]] = {
 ESSENTIAL_WEIGHT = 0
 
 # Room-type choice for ordinary band rooms: ground floor (living/service) and upper floors (private).
-GROUND_ROOMS: dict[str, float] = {"living_room": 0, "kitchen": 0, "dining_room": 0, "bathroom": 2, "toilet": 1.5,
-                                  "office": 2, "family_room": 1.5, "tv_room": 1, "laundry_room": 1, "bedroom": 2,
-                                  "library": 0.7, "bar": 0.5, "gym": 0.6, "lounge": 1, "entryway": 0.8, "closet": 0.5}
-UPPER_ROOMS: dict[str, float] = {"bedroom": 0, "bathroom": 0, "office": 2, "closet": 1, "tv_room": 1,
-                                 "lounge": 1, "gym": 0.8, "library": 0.6, "toilet": 0.8, "laundry_room": 0.5}
+GROUND_ROOMS: dict[str, float] = {
+    "living_room": 0,
+    "kitchen": 0,
+    "dining_room": 0,
+    "bathroom": 2,
+    "toilet": 1.5,
+    "office": 2,
+    "family_room": 1.5,
+    "tv_room": 1,
+    "laundry_room": 1,
+    "bedroom": 2,
+    "library": 0.7,
+    "bar": 0.5,
+    "gym": 0.6,
+    "lounge": 1,
+    "entryway": 0.8,
+    "closet": 0.5,
+}
+UPPER_ROOMS: dict[str, float] = {
+    "bedroom": 0,
+    "bathroom": 0,
+    "office": 2,
+    "closet": 1,
+    "tv_room": 1,
+    "lounge": 1,
+    "gym": 0.8,
+    "library": 0.6,
+    "toilet": 0.8,
+    "laundry_room": 0.5,
+}
 SMALL_ROOMS: tuple[str, ...] = ("bathroom", "toilet", "closet", "laundry_room")
 OPEN_PLAN_PAIRS: frozenset[frozenset[str]] = frozenset(
     frozenset(p) for p in (("living_room", "dining_room"), ("kitchen", "dining_room"), ("living_room", "kitchen"))

@@ -134,8 +134,10 @@ def validate_key(key: str) -> None:
     valid = field_names()
     head = key.split(".")
     # dict-valued fields take free sub-keys (validated by WorldConfig itself)
-    if key in valid or head[0] in ("houses", "episodes", "instructions_per_path") or any(
-        v.startswith(key + ".") for v in valid
+    if (
+        key in valid
+        or head[0] in ("houses", "episodes", "instructions_per_path")
+        or any(v.startswith(key + ".") for v in valid)
     ):
         return
     raise ValueError(f"unknown world option {key!r}; valid options: {', '.join(valid)}")
@@ -155,9 +157,7 @@ def _check_keys(values: Mapping[str, Any], schema: type, prefix: str) -> None:
     fields = {f.name: f for f in dataclasses.fields(schema)}
     for key, value in values.items():
         if key not in fields:
-            raise ValueError(
-                f"unknown world option {prefix + key!r}; valid options at this level: {', '.join(fields)}"
-            )
+            raise ValueError(f"unknown world option {prefix + key!r}; valid options at this level: {', '.join(fields)}")
         sub = _NESTED.get(key) if not prefix else None
         if sub is not None and isinstance(value, Mapping):
             _check_keys(value, sub, f"{key}.")

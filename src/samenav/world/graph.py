@@ -6,6 +6,8 @@ The generator samples thousands of start/goal pairs per house, so it precomputes
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 
 from samenav.world.house import House
@@ -45,7 +47,7 @@ class HouseGraph:
         return out
 
     def length(self, path: list[int]) -> float:
-        return float(sum(self._edge[a][b] for a, b in zip(path, path[1:])))
+        return float(sum(self._edge[a][b] for a, b in itertools.pairwise(path)))
 
     def neighbors(self, v: int) -> np.ndarray:
         return np.flatnonzero(self.house.adj[v])

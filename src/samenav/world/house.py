@@ -381,7 +381,8 @@ def build_house(rng: np.random.Generator, cfg: HouseConfig, *, index: int, split
     edges: set[tuple[int, int]] = set()
     for cells in grid.values():
         for (i, j), a in cells.items():
-            for (di, dj), prob in (((1, 0), 1.0), ((0, 1), 1.0), ((1, 1), cfg.diagonal_prob), ((1, -1), cfg.diagonal_prob)):
+            steps = (((1, 0), 1.0), ((0, 1), 1.0), ((1, 1), cfg.diagonal_prob), ((1, -1), cfg.diagonal_prob))
+            for (di, dj), prob in steps:
                 b = cells.get((i + di, j + dj))
                 if b is not None and (prob >= 1.0 or rng.random() < prob):
                     edges.add((min(a, b), max(a, b)))

@@ -82,6 +82,7 @@ def place_objects(rng: np.random.Generator, house: House, cfg: ObjectConfig) -> 
             colour = spec.colours[int(rng.integers(len(spec.colours)))]
             material = spec.materials[int(rng.integers(len(spec.materials)))]
             z = house.floor_z[room.floor] + spec.z * (scale if spec.z < 1.0 else 1.0)
+            centre = np.array([xy[0], xy[1], z])
             objects.append(ObjectInstance(len(objects) + 1, category, colour, material, size, room.rid, room.floor,
-                                          np.array([xy[0], xy[1], z]), spec.width * scale, spec.height * scale))  # fmt: skip
+                                          centre, spec.width * scale, spec.height * scale))  # fmt: skip
     house.objects = objects

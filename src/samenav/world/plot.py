@@ -9,6 +9,7 @@ start (circle) to its end (star), goal viewpoints are ringed in green.
 
 from __future__ import annotations
 
+import itertools
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -16,17 +17,17 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.patches import Rectangle  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.patches import Rectangle
 
-from samenav.data.episode import SPLITS, TASKS, Episode  # noqa: E402
-from samenav.data.layout import DataLayout  # noqa: E402
-from samenav.data.readers import read_episodes  # noqa: E402
-from samenav.sim.graph import Connectivity, NavGraph  # noqa: E402
-from samenav.world import catalog  # noqa: E402
-from samenav.world.build import MANIFEST, rebuild_house  # noqa: E402
-from samenav.world.house import House  # noqa: E402
+from samenav.data.episode import SPLITS, TASKS, Episode
+from samenav.data.layout import DataLayout
+from samenav.data.readers import read_episodes
+from samenav.sim.graph import Connectivity, NavGraph
+from samenav.world import catalog
+from samenav.world.build import MANIFEST, rebuild_house
+from samenav.world.house import House
 
 OPTIONS = ("scan", "instr_id", "task", "split", "out")
 
@@ -83,7 +84,7 @@ def draw(graph: NavGraph, house: House | None, episode: Episode | None, out: Pat
         ax.scatter(pos[on, 0], pos[on, 1], s=10, color="tab:blue", zorder=3)
         if episode is not None:
             idx = [graph.index[v] for v in (episode.path or (episode.start_vp,))]
-            for a, b in zip(idx, idx[1:]):
+            for a, b in itertools.pairwise(idx):
                 if level in (floors[a], floors[b]):
                     ax.plot(pos[[a, b], 0], pos[[a, b], 1], color="red", lw=2.2, zorder=4)
             s = idx[0]

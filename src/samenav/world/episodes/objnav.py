@@ -2,8 +2,10 @@
 
 The goal viewpoints of a category are all viewpoints from which an instance of it is visible (within 3 m, in some
 view). A demonstration wanders first, as human demonstrators do: it goes to a detour viewpoint chosen so the whole
-walk has about the drawn length (12-27 viewpoints), then to the nearest goal, and ends at the first goal viewpoint
-it reaches. Training demonstrations longer than 25 viewpoints are the reader's to replace by a shortest path.
+walk has about the drawn length (15-26 viewpoints), then to the goal viewpoint nearest to it or back to the one
+nearest the start. Like a person who has not noticed the object yet, it may pass other viewpoints from which an
+instance is visible on the way. Training demonstrations longer than 25 viewpoints are the reader's to replace by a
+shortest path.
 """
 
 from __future__ import annotations
@@ -15,8 +17,8 @@ import numpy as np
 from samenav.world.catalog import OBJNAV_CATEGORIES
 from samenav.world.episodes.common import HouseContext, random_heading
 
-START_EDGES = (3, 14)
-DEMO_LEN = (12, 27)
+START_EDGES = (4, 16)
+DEMO_LEN = (15, 26)
 
 
 def category_goals(ctx: HouseContext) -> dict[str, list[int]]:
@@ -44,26 +46,24 @@ def goal_table(ctx: HouseContext, goals: dict[str, list[int]]) -> dict[str, list
     return table
 
 
-def _walk(ctx: HouseContext, s: int, w: int, goals: list[int], goal_set: set[int]) -> list[int]:
-    """start -> detour ``w`` -> nearest goal, cut at the first goal viewpoint reached."""
+def _walks(ctx: HouseContext, s: int, w: int, goals: list[int]) -> list[list[int]]:
+    """start -> detour ``w`` -> the goal viewpoint nearest to ``w`` (pressing on) or to ``s`` (coming back)."""
     g = ctx.graph
-    walk = g.path(s, w) + g.path(w, goals[int(np.argmin(g.dist[w, goals]))])[1:]
-    for k, v in enumerate(walk):
-        if v in goal_set:
-            return walk[: k + 1]
-    return walk
+    out = g.path(s, w)
+    ends = {goals[int(np.argmin(g.dist[w, goals]))], goals[int(np.argmin(g.dist[s, goals]))]}
+    return [out + g.path(w, e)[1:] for e in sorted(ends)]
 
 
-def demonstration(ctx: HouseContext, rng: np.random.Generator, s: int, goals: list[int], tries: int = 12) -> list[int]:
+def demonstration(ctx: HouseContext, rng: np.random.Generator, s: int, goals: list[int], tries: int = 32) -> list[int]:
     """An exploratory walk of about a drawn length: the best of ``tries`` random detours."""
     length = int(rng.integers(DEMO_LEN[0], DEMO_LEN[1] + 1))
     goal_set = set(goals)
     others = np.array([v for v in range(ctx.house.num_viewpoints) if v not in goal_set])
     best: list[int] | None = None
     for w in rng.choice(others, size=min(tries, len(others)), replace=False):
-        walk = _walk(ctx, s, int(w), goals, goal_set)
-        if best is None or abs(len(walk) - length) < abs(len(best) - length):
-            best = walk
+        for walk in _walks(ctx, s, int(w), goals):
+            if best is None or abs(len(walk) - length) < abs(len(best) - length):
+                best = walk
     return best if best is not None else ctx.graph.path(s, goals[int(np.argmin(ctx.graph.dist[s, goals]))])
 
 

@@ -1,6 +1,6 @@
-"""REVERIE records: a target object, described coarsely, reached by a shortest path of 4-7 edges that ends at a
-viewpoint seeing it within 3 m (``obj2vps``). Targets are chosen so that category + colour + room type + floor
-single them out, while other same-category objects elsewhere stay as distractors.
+"""REVERIE records: a target object, described coarsely, reached by a shortest path of 3-6 edges (4-7 viewpoints) that
+ends at a viewpoint seeing it within 3 m (``obj2vps``). Targets are chosen so that category + colour + room type +
+floor single them out, while other same-category objects elsewhere stay as distractors.
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ from samenav.world.episodes.common import HouseContext, random_heading
 from samenav.world.house import ObjectInstance
 from samenav.world.language.coarse import reverie_instruction
 
-REVERIE_EDGES = (4, 7)
+REVERIE_EDGES = (3, 6)  # 4-7 viewpoints, as the paper counts steps
 NOT_TARGETS = frozenset({"rug"})
 
 
@@ -21,9 +21,9 @@ def describable(ctx: HouseContext, o: ObjectInstance) -> bool:
     """No other object of the same category and colour in a room of the same type on the same floor."""
     rtype = ctx.house.rooms[o.room].rtype
     for other in ctx.house.objects:
-        if other.oid != o.oid and other.category == o.category and other.colour == o.colour and other.floor == o.floor:
-            if ctx.house.rooms[other.room].rtype == rtype:
-                return False
+        same = other.oid != o.oid and other.category == o.category and other.colour == o.colour
+        if same and other.floor == o.floor and ctx.house.rooms[other.room].rtype == rtype:
+            return False
     return True
 
 

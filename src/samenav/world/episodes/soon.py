@@ -18,7 +18,7 @@ from samenav.world.episodes.reverie import target_pool
 from samenav.world.language.target import soon_instruction
 
 SOON_EDGES = (1, 20)
-SOON_MEAN_EDGES = 8.5
+SOON_MEAN_EDGES = 9.5
 
 
 def soon_bboxes(ctx: HouseContext, oid: int, goals: list[int], max_objects: int) -> list[dict[str, Any]]:

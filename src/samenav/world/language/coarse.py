@@ -45,12 +45,12 @@ def floor_phrase(house: House, floor: int, rng: np.random.Generator) -> str:
 def reverie_instruction(house: House, target: ObjectInstance, rng: np.random.Generator) -> str:
     room = house.rooms[target.room]
     spec = catalog.CATEGORY_SPECS[target.category]
-    what = "the " + target.phrase(colour=True, size=bool(rng.random() < 0.3))
+    what = "the " + target.phrase(colour=True, material=bool(rng.random() < 0.4), size=bool(rng.random() < 0.3))
     if target.category in HANGING and rng.random() < 0.5:
         what += " on the wall"
     rel = relation(house, target, rng)
     if rel:
-        what += f" {rel}"
+        what += f" that is {rel}" if rng.random() < 0.5 else f" {rel}"
     where = f"the {room.name} {floor_phrase(house, target.floor, rng)}"
     verb = spec.verb
     forms = (
@@ -60,5 +60,7 @@ def reverie_instruction(house: House, target: ObjectInstance, rng: np.random.Gen
         f"{verb.capitalize()} {what} in {where}",
         f"In {where}, {verb} {what}",
         f"Head to {where} and {verb} {what} there",
+        f"Go to {where}, find {what} and {verb} it",
+        f"There is {what} in {where}, please {verb} it",
     )
     return phrases.sentence(phrases.pick(rng, forms))

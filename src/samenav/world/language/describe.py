@@ -2,9 +2,10 @@
 
 A path is cut into *legs*: a leg starts with a turn (relative to the start heading or the previous edge) and
 then goes (about) straight, ending where the path turns by more than ``BEND_DEG`` or changes room or floor
-(people say "walk down the hallway" for a path that bends a little, so small bends do not start a new leg). Each leg carries the rooms it
-leaves and enters, stairs, and a salient landmark seen near its end, so text and views refer to the same things
-and "turn left" always is a real left turn of the edge headings (negative heading change, MatterSim clockwise).
+(people say "walk down the hallway" for a path that bends a little, so small bends do not start a new leg).
+Each leg carries the rooms it leaves and enters, stairs, and a salient landmark seen near its end, so text and
+views refer to the same things and "turn left" always is a real left turn of the edge headings (negative heading
+change, MatterSim clockwise).
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ from samenav.world.house import House, Room
 BEND_DEG = 45.0  # heading changes below this continue the current leg
 LANDMARK_RANGE = 2.8  # metres: objects worth naming near a viewpoint
 MAX_RANGE = 4.0  # the farthest any generator asks ``salient`` for
+IN_PANORAMA = math.radians(60)  # the 36 views span elevations -60..60 deg: nothing steeper can be named
 FLAT = frozenset({"rug"})
 
 
@@ -64,8 +66,10 @@ class Describer:
         cands = self._near.get(v)
         if cands is None:  # objects of v's own room, nameable, within the largest range asked for, with base scores
             room = int(self.house.vp_room[v])
-            cands = [(math.sqrt(s.obj.width * s.obj.height) / max(s.distance, 0.5), s) for s in self.camera.seen_objects(v)
-                     if s.distance <= MAX_RANGE and s.obj.category not in FLAT and s.obj.room == room]  # fmt: skip
+            seen = self.camera.seen_objects(v)
+            cands = [(math.sqrt(s.obj.width * s.obj.height) / max(s.distance, 0.5), s) for s in seen
+                     if s.distance <= MAX_RANGE and s.obj.category not in FLAT and s.obj.room == room
+                     and abs(s.elevation) < IN_PANORAMA]  # fmt: skip
             self._near[v] = cands
         out = []
         ahead = math.radians(60)

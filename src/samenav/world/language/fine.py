@@ -38,8 +38,14 @@ def leg_clauses(desc: Describer, path: list[int], heading: float, rng: np.random
         if k not in keep:
             continue
         nxt = legs[k + 1] if k + 1 < len(legs) else None
-        if leg.turn == "straight" and not leg.stairs and not leg.through_door and nxt is not None \
-                and nxt.turn == "straight" and nxt.through_door:
+        if (
+            leg.turn == "straight"
+            and not leg.stairs
+            and not leg.through_door
+            and nxt is not None
+            and nxt.turn == "straight"
+            and nxt.through_door
+        ):
             continue  # "walk forward, then go into the kitchen" says no more than "go into the kitchen"
         move = phrases.movement(leg, rng)
         mark = phrases.landmark(leg, rng) if marks < max_landmarks and rng.random() < landmark_prob else None
@@ -64,7 +70,7 @@ def stop_clause(desc: Describer, path: list[int], rng: np.random.Generator) -> s
 
 def r2r_instruction(desc: Describer, path: list[int], heading: float, rng: np.random.Generator) -> str:
     """Human-like R2R text: clauses joined into two to four sentences, ending with where to stop."""
-    clauses = leg_clauses(desc, path, heading, rng, named_goal=goal_object(desc, path) is not None)
+    clauses = leg_clauses(desc, path, heading, rng, landmark_prob=0.55, named_goal=goal_object(desc, path) is not None)
     sentences: list[str] = []
     k = 0
     while k < len(clauses):

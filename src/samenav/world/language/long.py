@@ -48,7 +48,7 @@ def rxr_instruction(desc: Describer, path: list[int], heading: float, rng: np.ra
             if mark:
                 parts[-1] += f" {mark}"
         direction = desc.edge_heading(leg.vps[-2], leg.vps[-1])
-        passing = _passing(desc, leg.vps, direction, rng, used)
+        passing = _passing(desc, leg.vps, direction, rng, used) if rng.random() < 0.5 else None
         if passing:
             parts.append(passing)
     goal = path[-1]

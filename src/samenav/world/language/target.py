@@ -15,7 +15,8 @@ from samenav.world.language import phrases
 
 def _room_objects(house: House, target: ObjectInstance, k: int) -> list[ObjectInstance]:
     """Other big objects of the target's room, largest first (what makes the room recognisable)."""
-    others = [o for o in house.objects if o.room == target.room and o.oid != target.oid and o.category != target.category]
+    others = [o for o in house.objects
+              if o.room == target.room and o.oid != target.oid and o.category != target.category]  # fmt: skip
     others.sort(key=lambda o: (-o.width * o.height, o.oid))
     return others[:k]
 
@@ -35,7 +36,8 @@ def soon_instruction(house: House, target: ObjectInstance, rng: np.random.Genera
     attr_words = target.phrase(colour=True, material=True, size=True)
     attribute = f"it is a {attr_words}"
     near = _near_objects(house, target, 2)
-    relation = f"it is close to {_and(['the ' + o.phrase(colour=bool(rng.random() < 0.7)) for o in near])}" if near else ""
+    refs = ["the " + o.phrase(colour=bool(rng.random() < 0.7)) for o in near]
+    relation = f"it is close to {_and(refs)}" if near else ""
     floor = catalog.FLOOR_NAMES[target.floor]
     room_objs = _room_objects(house, target, 2)
     region = f"it is in the {room.name} on the {floor} floor"
