@@ -12,3 +12,5 @@ episodes:
   cvdn: {train: 4700, val_seen: 380, val_unseen: 900, test: 1400}
   objnav: {train: 58000, val_seen: 1000, val_unseen: 2200, test: 2200}
   scalevln: {train: 200000}
+house:  # MP3D scans average ~117 panoramas: more two- and three-storey houses than the smaller presets
+  floor_weights: [0.35, 0.45, 0.2]

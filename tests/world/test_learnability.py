@@ -118,3 +118,22 @@ def test_goals_need_the_instruction(world: tuple[DataLayout, Connectivity]) -> N
                 for oid, o in objs.items() if o["name"] == e.target and oid != e.obj_id}  # fmt: skip
         with_distractor += bool(same)
     assert with_distractor / len(episodes) >= 0.3
+
+
+def test_the_target_is_among_the_object_features_at_its_goals(world: tuple[DataLayout, Connectivity]) -> None:
+    """Grounding can really run: the REVERIE target is a candidate object at every goal viewpoint, and the SOON
+    ``pseudo_label.idx`` points at the target's row of the SOON object features."""
+    from samenav.sim.features import FeatureStore, ObjectStore
+
+    layout, graphs = world
+    views = FeatureStore(layout.path("view_features"))
+    reverie = ObjectStore(layout.object_features("reverie"))
+    for e in read_episodes("reverie", "val_unseen", layout, graphs=graphs):
+        assert views[e.scan, e.start_vp].shape == (36, 512)
+        for vp in e.goal_vps:
+            assert e.obj_id in reverie[e.scan, vp].ids, (e.instr_id, vp)
+    soon = ObjectStore(layout.object_features("soon"))
+    for e in read_episodes("soon", "val_unseen", layout, graphs=graphs):
+        for vp, box in e.extra["bboxes"].items():
+            objs = soon[e.scan, vp]
+            assert objs.ids[box["pseudo_label"]["idx"]] == str(box["pseudo_label"]["obj_id"]) == e.obj_id
