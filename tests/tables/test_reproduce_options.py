@@ -49,3 +49,35 @@ def test_cluster_launcher_runs_each_row_as_a_one_job_multirun(specs: dict[str, T
     assert f"hydra.sweep.dir={job.path}" in job.overrides and not any("hydra.run.dir" in o for o in job.overrides)
     with pytest.raises(SystemExit, match="not run rows"):
         plan(specs, parse_options(["only=[balance/lambda_0_8]", "tables=[balance]"]))
+
+
+def test_inprocess_launcher_composes_the_row_like_the_cli(specs, tmp_path: Path, monkeypatch) -> None:
+    """launcher=inprocess hands the trainer the config the CLI would build; a crash is a failed row, not a lost sweep.
+
+    The trainer is replaced by a probe (real training is covered by test_reproduce_smoke.py)."""
+    import json
+
+    import samenav.train.run as train_run
+    from samenav.tables.reproduce import reproduce
+
+    seen = []
+
+    def probe(cfg):
+        seen.append((cfg.moe.balance_coef, Path(cfg.paths.output_dir), cfg.moe.routing, cfg.model.hidden_size))
+        if cfg.moe.balance_coef == 0.5:
+            raise RuntimeError("loss is NaN at step 3")
+        out = Path(cfg.paths.output_dir)
+        (out / "metrics.json").write_text(json.dumps({"val_unseen/r2r/sr": 1.0, "run": {"status": "done"}}))
+        return {}
+
+    monkeypatch.setattr(train_run, "train", probe)
+    opts = parse_options(["launcher=inprocess", "tables=[balance]", "only=[balance/lambda_0_2,balance/lambda_0_5]",
+                          f"runs_dir={tmp_path / 'runs'}", f"results_dir={tmp_path / 'results'}"])  # fmt: skip
+    summary = reproduce(opts, log=lambda _: None)
+    run_dir = tmp_path / "runs" / "smoke" / "balance" / "lambda_0_2" / "seed0"
+    assert seen[0] == (0.2, run_dir, "multi", 64)  # the row's override, its run folder, +experiment=balance, smoke
+    assert [s[0] for s in seen] == [0.2, 0.5]
+    assert [r["status"] for r in summary.ran] == ["done", "failed"]
+    assert "loss is NaN at step 3" in summary.ran[1]["reason"]
+    rows = {r.row.id: r.status for r in summary.tables[0].rows}
+    assert rows == {"lambda_0_2": "done", "lambda_0_5": "failed", "lambda_0_8": "missing", "lambda_1_0": "missing"}

@@ -16,7 +16,6 @@ import sys
 from pathlib import Path
 
 import pytest
-import yaml
 
 from samenav.tables.spec import TableSpec, run_rows, source
 
@@ -64,9 +63,10 @@ def test_make_target_plans_every_run_row_once_per_seed(specs: dict[str, TableSpe
 def test_smoke_tables_from_real_runs(specs: dict[str, TableSpec], tiny_world: Path, tmp_path: Path) -> None:
     specs_dir = tmp_path / "specs"
     shutil.copytree(SPECS_DIR, specs_dir)
-    balance = yaml.safe_load((specs_dir / "balance.yaml").read_text())
-    balance["rows"][0]["overrides"] = ["moe/routing=no_such_routing"]  # this job fails (before training)
-    (specs_dir / "balance.yaml").write_text(yaml.safe_dump(balance, sort_keys=False))
+    text = (specs_dir / "balance.yaml").read_text()
+    bad = text.replace("overrides: [moe.balance_coef=0.2]", "overrides: [moe/routing=no_such_routing]")
+    assert bad != text
+    (specs_dir / "balance.yaml").write_text(bad)  # this job fails (before training)
     runs, results = tmp_path / "runs", tmp_path / "results"
     common = [
         "profile=smoke", f"specs_dir={specs_dir}", f"runs_dir={runs}", f"results_dir={results}",
@@ -117,3 +117,22 @@ def test_smoke_tables_from_real_runs(specs: dict[str, TableSpec], tiny_world: Pa
     again = _reproduce(*common, "only=[moe_routing/same]", "tables=[moe_routing]", timeout=300)
     assert again.returncode == 0, again.stdout + again.stderr
     assert "0 run(s) to do, 1 reused" in again.stdout and metrics.stat().st_mtime_ns == stamp  # resumable
+
+
+@pytest.mark.slow
+def test_hydra_launcher_runs_one_row_as_a_one_job_multirun(tiny_world: Path, tmp_path: Path) -> None:
+    """The cluster path (``hydra_launcher=submitit_slurm``) with Hydra's basic launcher: only the row, not the sweep."""
+    runs, results = tmp_path / "runs", tmp_path / "results"
+    done = _reproduce(
+        "profile=smoke", f"runs_dir={runs}", f"results_dir={results}", "hydra_launcher=basic", "tables=[balance]",
+        "only=[balance/lambda_1_0]", f"train_overrides=[{','.join([*FAST, f'data.root={tiny_world}'])}]",
+    )  # fmt: skip
+    assert done.returncode == 0, done.stdout + done.stderr
+    run = runs / "smoke" / "balance" / "lambda_1_0" / "seed0"
+    assert (run / "multirun.yaml").is_file()  # it went through the launcher ...
+    assert [p.name for p in (runs / "smoke" / "balance").iterdir()] == ["lambda_1_0"]  # ... as one job
+    metrics = json.loads((run / "metrics.json").read_text())
+    assert metrics["run"]["status"] == "done"
+    assert json.loads((run / "config.json").read_text())["moe"]["balance_coef"] == 1.0  # the row's override
+    rows = {r["id"]: r for r in json.loads((results / "smoke" / "balance.json").read_text())["rows"]}
+    assert rows["lambda_1_0"]["status"] == "done" and rows["lambda_0_2"]["status"] == "missing"

@@ -49,7 +49,7 @@ from samenav.tables.spec import Row, TableSpec, load_specs, source
 ROOT = Path(__file__).resolve().parents[3]  # the checkout (editable install); paths default to it
 # Seeds and per-job time limit of each profile (the profile config itself, conf/profile/<name>.yaml, sizes the run).
 PROFILE_DEFAULTS: dict[str, dict[str, Any]] = {
-    "smoke": {"seeds": (0,), "timeout_s": 900.0, "launcher": "subprocess"},
+    "smoke": {"seeds": (0,), "timeout_s": 1800.0, "launcher": "subprocess"},
     "quick": {"seeds": (0, 1, 2), "timeout_s": 4 * 3600.0, "launcher": "subprocess"},
     "full": {"seeds": (0,), "timeout_s": None, "launcher": "subprocess"},
 }
