@@ -63,3 +63,20 @@ def test_unknown_option_lists_the_valid_ones(tmp_path: Path) -> None:
         generate("tiny", tmp_path, overrides={"house.spacin": 2.0})
     with pytest.raises(ValueError, match=r"episodes.r2q: unknown task; valid: r2r"):
         generate("tiny", tmp_path, overrides={"episodes.r2q": {"train": 3}})
+
+
+def test_output_folder_rules(tmp_path: Path) -> None:
+    foreign = tmp_path / "mine"
+    foreign.mkdir()
+    (foreign / "notes.txt").write_text("keep me")
+    with pytest.raises(FileExistsError, match=r"not empty and holds no generated world"):
+        generate("tiny", foreign, overrides={"houses.train": 1})
+    assert (foreign / "notes.txt").read_text() == "keep me"
+    small = {"houses.train": 1, "episodes.scalevln.train": 3}
+    root = generate("tiny", tmp_path / "w", seed=1, overrides=small)
+    first = set(read_manifest(root)["houses"]["train"])
+    assert generate("tiny", root, seed=2, overrides=small) == root  # a previous world is replaced as a whole
+    second = read_manifest(root)
+    scenes = {p.stem for p in DataLayout(root).annotations("objnav", "train").iterdir()}
+    assert scenes == set(second["houses"]["train"]) and not scenes & first
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["mine", "w"], "no temporary folders are left behind"

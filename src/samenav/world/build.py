@@ -10,6 +10,9 @@ from __future__ import annotations
 import dataclasses
 import json
 import logging
+import os
+import shutil
+import tempfile
 import time
 from collections import defaultdict
 from collections.abc import Mapping
@@ -127,10 +130,38 @@ def _write_annotations(layout: DataLayout, ann: _Annotations) -> dict[str, dict[
 
 
 def write_world(cfg: WorldConfig, out: Path, seed: int = 0) -> Path:
-    """Generate the world described by ``cfg`` into ``out`` (created if needed); returns the data root."""
-    start = time.perf_counter()
+    """Generate the world described by ``cfg`` into ``out``; returns the data root.
+
+    ``out`` must be new, empty or a previously generated world (which is replaced as a whole, so no stale scene or
+    connectivity file survives). The world is written to a sibling temporary folder and renamed into place only
+    when complete: a failed or interrupted run leaves ``out`` as it was.
+    """
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    if out.exists() and not out.is_dir():
+        raise FileExistsError(f"{out} is a file, not a folder for the world")
+    if out.is_dir() and any(out.iterdir()) and not (out / MANIFEST).is_file():
+        raise FileExistsError(
+            f"{out} is not empty and holds no generated world ({MANIFEST}); give a new or empty folder"
+        )
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
+    try:
+        _write(cfg, tmp, seed)
+        if out.is_dir():
+            old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old.", dir=out.parent))
+            os.rename(out, old / "world")
+            os.rename(tmp, out)
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            os.rename(tmp, out)
+    finally:
+        if tmp.exists():
+            shutil.rmtree(tmp, ignore_errors=True)
+    return out
+
+
+def _write(cfg: WorldConfig, out: Path, seed: int) -> None:
+    start = time.perf_counter()
     layout = DataLayout(out)
     vocab = VisualVocabulary(cfg.camera.feature_dim, cfg.camera.vocab_seed)
     encoder = Encoder()
@@ -174,8 +205,7 @@ def write_world(cfg: WorldConfig, out: Path, seed: int = 0) -> Path:
         "config": dataclasses.asdict(cfg),
     }
     write_json(out / MANIFEST, manifest)
-    log.info("world %s (seed %d) written to %s in %.1f s", cfg.name, seed, out, time.perf_counter() - start)
-    return out
+    log.info("world %s (seed %d) generated in %.1f s", cfg.name, seed, time.perf_counter() - start)
 
 
 def generate(preset: str | WorldConfig | Mapping[str, Any], out: str | Path, seed: int = 0,
