@@ -28,6 +28,7 @@ specs_dir, runs_dir, results_dir.
 from __future__ import annotations
 
 import json
+import math
 import os
 import platform
 import shlex
@@ -38,6 +39,7 @@ from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field, fields
 from datetime import UTC, datetime
+from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import Any
 
@@ -352,14 +354,40 @@ def write_routing_figures(
     return out
 
 
-def write_index(tables: Sequence[TableResult], opts: Options, elapsed_s: float, path: Path) -> Path:
-    """``README.md`` of a profile's results: one line per table (rows done / failed, claims held, wall time)."""
+def machine() -> str:
+    """The machine the runs were collected on, for the results' README."""
+    try:
+        torch = version("torch")
+    except PackageNotFoundError:
+        torch = "not installed"
+    cpu = f"{os.cpu_count()} CPU cores"
+    return f"`{platform.node()}`, {cpu}, {platform.platform()}, Python {platform.python_version()}, torch {torch}"
+
+
+def total_run_time(tables: Sequence[TableResult]) -> float:
+    """Wall time of every finished run behind these tables, each (source row, seed) counted once."""
+    seen: dict[Path, float] = {}
+    for t in tables:
+        for rr in t.rows:
+            for r in rr.runs:
+                if r.status == "done" and r.wall_time_s is not None:
+                    seen[r.path] = r.wall_time_s
+    return math.fsum(seen.values())
+
+
+def write_index(
+    tables: Sequence[TableResult], opts: Options, elapsed_s: float, path: Path, command: str | None = None
+) -> Path:
+    """``README.md`` of a profile's results: how they were made, then one line per table (rows, claims, time)."""
     lines = [
         f"# Tables of the SAME paper — profile `{opts.profile}`",
         "",
-        f"Seeds {', '.join(map(str, opts.seeds))} · host `{platform.node()}` · "
-        f"generated {datetime.now(UTC).isoformat(timespec='seconds')} · this invocation took "
-        f"{format_duration(elapsed_s)}",
+        f"- command: `{command or 'samenav.tables.reproduce.reproduce(...)'}`",
+        f"- seeds: {', '.join(map(str, opts.seeds))}",
+        f"- machine: {machine()}",
+        f"- generated {datetime.now(UTC).isoformat(timespec='seconds')}; this invocation took "
+        f"{format_duration(elapsed_s)}; the finished runs behind these tables took "
+        f"{format_duration(total_run_time(tables))} (sum of their wall times)",
         "",
         "| table | rows done | failed | not run | claims holding (ours) | wall time of its runs |",
         "|---|---|---|---|---|---|",
@@ -391,7 +419,7 @@ class Summary:
         return [r for r in self.ran if r["status"] != "done"]
 
 
-def reproduce(opts: Options, log: Callable[[str], None] = print) -> Summary:
+def reproduce(opts: Options, log: Callable[[str], None] = print, command: str | None = None) -> Summary:
     """Plan, run what is missing, collect and render; see the module docstring."""
     t0 = time.time()
     specs = load_specs(opts.specs_dir)
@@ -411,7 +439,7 @@ def reproduce(opts: Options, log: Callable[[str], None] = print) -> Summary:
         summary.tables.append(table)
         summary.written += write_table(table, out_dir)
     summary.written += write_routing_figures(specs, selected, opts, log)
-    summary.written.append(write_index(summary.tables, opts, time.time() - t0, out_dir / "README.md"))
+    summary.written.append(write_index(summary.tables, opts, time.time() - t0, out_dir / "README.md", command))
     log(f"reproduce: wrote {len(summary.written)} files under {out_dir} in {format_duration(time.time() - t0)}")
     for f in summary.failed:
         log(f"  FAILED {f['table']}/{f['row']}/seed{f['seed']}: {(f.get('reason') or '').splitlines()[0]}")
@@ -423,7 +451,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     if any(a in ("-h", "--help", "help") for a in argv):
         print(__doc__)
         return 0
-    summary = reproduce(parse_options(argv))
+    command = shlex.join(["python", "-m", "samenav.tables.reproduce", *argv])
+    summary = reproduce(parse_options(argv), command=command)
     return 1 if summary.failed else 0
 
 
