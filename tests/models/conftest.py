@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 
 import pytest
 import torch
@@ -19,3 +19,12 @@ def tiny_policy() -> Callable[..., SAMEPolicy]:
         return build_policy("tiny", moe=MoEConfig(routing=routing, position=position, **moe))  # type: ignore[arg-type]
 
     return build
+
+
+@pytest.fixture(autouse=True)
+def one_torch_thread() -> Iterator[None]:
+    """Tiny models gain nothing from intra-op threads, and on a busy machine every op would wait for the pool."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
