@@ -81,3 +81,19 @@ def test_inprocess_launcher_composes_the_row_like_the_cli(specs, tmp_path: Path,
     assert "loss is NaN at step 3" in summary.ran[1]["reason"]
     rows = {r.row.id: r.status for r in summary.tables[0].rows}
     assert rows == {"lambda_0_2": "done", "lambda_0_5": "failed", "lambda_0_8": "missing", "lambda_1_0": "missing"}
+
+
+def test_plan_reuses_finished_runs_and_resumes_killed_ones(specs, write_run, tmp_path: Path) -> None:
+    write_run("balance", "lambda_0_2", 0, {"val_unseen/r2r/sr": 1.0})  # finished
+    killed = write_run("balance", "lambda_0_5", 0, {}, run={"status": "running"})  # killed after a checkpoint
+    (killed / "checkpoints").mkdir()
+    (killed / "checkpoints" / "last.ckpt").write_bytes(b"")
+    write_run("balance", "lambda_1_0", 0, record={"status": "failed", "reason": "boom"})  # failed: tried again
+    opts = parse_options(["tables=[balance]", f"runs_dir={tmp_path / 'runs'}"])
+    todo, done = plan(specs, opts)
+    assert [j.row.id for j in done] == ["lambda_0_2"]
+    assert {j.row.id: "ckpt_path=last" in j.overrides for j in todo} == {
+        "lambda_0_5": True, "same": False, "lambda_1_0": False
+    }  # fmt: skip
+    forced, reused = plan(specs, parse_options(["tables=[balance]", f"runs_dir={tmp_path / 'runs'}", "force=true"]))
+    assert reused == [] and not any("ckpt_path=last" in o for j in forced for o in j.overrides)
