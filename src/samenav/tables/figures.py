@@ -38,7 +38,10 @@ def table_figure(table: TableResult, path: Path) -> Path | None:
         return None
     ncols = min(4, len(cols))
     nrows = -(-len(cols) // ncols)
-    fig, axes = plt.subplots(nrows, ncols, figsize=(3.2 * ncols, 2.6 * nrows + 0.6), squeeze=False)
+    fig, axes = plt.subplots(
+        nrows, ncols, figsize=(3.4 * ncols, 3.6 * nrows + 0.6), squeeze=False, layout="constrained"
+    )
+    labels = [_short(rr.row.label) for rr in rows]
     x = np.arange(len(rows))
     for ax, (i, col) in zip(axes.flat, cols):
         cells = [rr.cells[i] for rr in rows]
@@ -51,18 +54,23 @@ def table_figure(table: TableResult, path: Path) -> Path | None:
                 ax.text(xi, 0, "–", ha="center", va="bottom", fontsize=8)
         ax.plot(x, paper, "o", mfc="none", mec="tab:red", label="paper")
         ax.set_title(f"{col.group}\n{metric_name(col.metric)}", fontsize=8)
-        ax.set_xticks(x, [rr.row.label.strip() for rr in rows], rotation=60, ha="right", fontsize=7)
+        ax.set_xticks(x, labels, rotation=60, ha="right", fontsize=7)
         ax.tick_params(axis="y", labelsize=7)
     for ax in list(axes.flat)[len(cols) :]:
         ax.axis("off")
     axes.flat[0].legend(fontsize=7)
     fig.suptitle(f"{spec.title} — profile {table.profile}, seeds {', '.join(map(str, table.seeds))}", fontsize=9)
-    fig.tight_layout()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return path
+
+
+def _short(label: str, width: int = 24) -> str:
+    """Tick label: the row label, cut to ``width`` characters so long labels do not squash the panels."""
+    label = label.strip()
+    return label if len(label) <= width else label[: width - 1] + "…"
 
 
 @dataclass(frozen=True)
@@ -146,7 +154,9 @@ def routing_figure(stats: RoutingStats, path: Path, title: str = "") -> Path:
     """Expert usage: per branch, a task x expert heat map, then one step x expert heat map per task."""
     branches, tasks = stats.branches, stats.tasks
     ncols = 1 + len(tasks)
-    fig, axes = plt.subplots(len(branches), ncols, figsize=(2.4 * ncols + 1, 2.4 * len(branches) + 0.6), squeeze=False)
+    fig, axes = plt.subplots(
+        len(branches), ncols, figsize=(2.6 * ncols + 1, 2.8 * len(branches) + 0.6), squeeze=False, layout="constrained"
+    )
     experts = np.arange(stats.num_experts)
     for bi, branch in enumerate(branches):
         ax = axes[bi, 0]
@@ -166,7 +176,7 @@ def routing_figure(stats: RoutingStats, path: Path, title: str = "") -> Path:
             ax.set_xlabel("expert", fontsize=7)
             ax.set_ylabel("step", fontsize=7)
             ax.tick_params(axis="y", labelsize=7)
-    fig.colorbar(im, ax=axes.ravel().tolist(), shrink=0.8, label="share of selections")
+    fig.colorbar(im, ax=axes, shrink=0.8, label="share of top-k selections")
     if title:
         fig.suptitle(title, fontsize=9)
     path = Path(path)

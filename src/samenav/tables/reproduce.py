@@ -349,7 +349,7 @@ def write_routing_figures(
                     log(f"reproduce: skipping routing figure input {e}")
             if stats:
                 path = opts.results_dir / opts.profile / "routing" / f"{src[0]}__{src[1]}.png"
-                title = f"expert usage: {src[0]}/{src[1]}, profile {opts.profile}, seeds {len(stats)}"
+                title = f"expert usage: {src[0]}/{src[1]}, profile {opts.profile}, {len(stats)} seed(s)"
                 out.append(figures.routing_figure(figures.merge_routing_stats(stats), path, title))
     return out
 
