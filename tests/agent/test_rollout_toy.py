@@ -135,3 +135,14 @@ def test_max_steps_per_task(toy_episode):
     assert set(MAX_STEPS["train"]) == set(MAX_STEPS["eval"])
     with pytest.raises(ValueError, match="valid modes"):
         rollout(None, None, eps, mode="greedy")  # type: ignore[arg-type]
+
+
+def test_a_chosen_stop_away_from_the_goal_only_ends_evaluation_rollouts(toy_env, toy_episode):
+    # the policy always wants to stop (P(stop) ~ 1); in training that keeps the agent in place until the budget
+    ep = toy_episode("s1", ("A", "B", "D"))
+    out = rollout(Scripted([30.0]), toy_env, [ep], mode="sample", max_steps=3,
+                  generator=torch.Generator().manual_seed(0))  # fmt: skip
+    assert out.num_steps == 3 and out.num_labels == 3
+    assert [p[0] for p in out.trajectories[0]] == ["A"] and out.final_viewpoints == ["A"]
+    out = rollout(Scripted([30.0]), toy_env, [ep], mode="argmax", max_steps=3)
+    assert out.num_steps == 1 and out.final_viewpoints == ["A"]

@@ -6,9 +6,10 @@ far away: the environment teleports along the shortest path, backtracking includ
 
 DUET behaviours mirrored (``map_nav_src/r2r/agent.py``, ``reverie/agent_obj.py``, ``soon/agent_obj.py``):
 - CE on the fused logits with reduction "sum", divided by the batch size; finished episodes carry no label.
-- Training rollouts stop when the expert says stop (at the goal: DUET's forced stop at the reference end);
-  any rollout ends on the stop action, when no frontier node is left, or at the last allowed step (the action
-  of step ``max_steps - 1`` is replaced by stop).
+- Training rollouts end when the expert says stop (at the goal: DUET's forced stop at the reference end) or has
+  no label left; a stop the policy chooses (or samples) elsewhere keeps the agent where it is for the next step,
+  as in DUET. Evaluation rollouts end on the policy's stop. Every rollout also ends when no frontier node is left
+  or at the last allowed step (the action of step ``max_steps - 1`` is replaced by stop).
 - P(stop) is recorded at every visited node (overwritten on revisit); in evaluation the agent finally moves to
   the visited node with the highest one, and its object prediction is the one made at that node.
 - Object grounding (REVERIE / SOON): CE of ``obj_logits`` against the target object at every step where the
@@ -224,13 +225,12 @@ def rollout(
             routing.append(_detach(out.routing))
             routing_active.append(torch.from_numpy(active.copy()))
 
-            stop = actions == 0
-            if labels is not None:
-                stop |= labels == 0  # forced stop at the goal during training
+            # training: forced stop at the goal (or without a label); the policy's own stop elsewhere = stay (DUET)
+            stop = actions == 0 if labels is None else (labels == 0) | (labels == IGNORE_INDEX)
             stop |= memory.no_frontier() | (step >= limits - 1)
             finishing = active & stop
             moving = active & ~stop
-            moves = [memory.node_vp(b, int(a)) if go else None for b, (a, go) in enumerate(zip(actions, moving))]
+            moves = [memory.node_vp(b, a) if go else None for b, (a, go) in enumerate(zip(actions.tolist(), moving))]
             obs = env.step(moves)
             ended |= finishing
             for b in np.flatnonzero(finishing).tolist():

@@ -1,0 +1,118 @@
+"""Rollouts on the generated tiny world, every task: the teacher reproduces the references, greedy decoding yields
+valid submissions, and the losses the trainer needs are there."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from samenav.agent.rollout import max_steps_for, rollout
+from samenav.data.layout import DataLayout
+from samenav.data.readers import read_episodes
+from samenav.metrics.evaluate import evaluate
+from samenav.models.policy import build_policy
+from samenav.sim.env import NavBatchEnv, validate_trajectory
+from samenav.sim.features import FeatureStore, ObjectStore
+from samenav.sim.graph import Connectivity
+
+TASKS = ("r2r", "rxr_en", "reverie", "cvdn", "soon", "objnav")
+OBJECT_TASKS = ("reverie", "soon")
+
+
+@pytest.fixture(scope="module")
+def world(tiny_world: Path) -> tuple[DataLayout, Connectivity, NavBatchEnv]:
+    layout = DataLayout(tiny_world)
+    graphs = Connectivity.load(layout.connectivity)
+    objects = {t: ObjectStore(layout.object_features(t)) for t in OBJECT_TASKS}
+    return layout, graphs, NavBatchEnv(graphs, FeatureStore(layout.path("view_features")), objects=objects)
+
+
+@pytest.fixture(scope="module")
+def policy(world) -> torch.nn.Module:
+    _, _, env = world
+    torch.manual_seed(0)
+    return build_policy("tiny", img_feat_dim=env.views.feature_dim).eval()
+
+
+def episodes(world, task: str, split: str = "val_seen", n: int = 8) -> list:
+    layout, graphs, _ = world
+    return read_episodes(task, split, layout, graphs=graphs)[:n]
+
+
+def predictions(episodes, out) -> list[dict]:
+    return [
+        {"instr_id": ep.instr_id, "trajectory": traj, "predObjId": obj}
+        for ep, traj, obj in zip(episodes, out.trajectories, out.pred_obj_ids)
+    ]
+
+
+@pytest.mark.parametrize("task", TASKS)
+def test_teacher_rollout_walks_the_reference_path(world, policy, task):
+    _, graphs, env = world
+    eps = episodes(world, task)
+    budget = max(len(e.path) for e in eps)  # long demonstrations exceed the training budget; give them room
+    out = rollout(policy, env, eps, mode="teacher", max_steps=budget)
+    for ep, traj in zip(eps, out.trajectories):
+        walked = validate_trajectory(graphs[ep.scan], traj, ep.start_vp)
+        assert walked == list(ep.path), ep.instr_id
+    assert out.final_viewpoints == [e.path[-1] for e in eps]
+    metrics = evaluate(task, eps, predictions(eps, out), graphs)
+    assert metrics["missing"] == 0
+    if task == "cvdn":
+        assert metrics["gp"] > 0
+    else:
+        assert metrics["sr"] == pytest.approx(100.0)
+    assert torch.isfinite(out.nav_loss) and out.nav_loss > 0
+    # one label per move plus the final stop; a path that loops back is one multi-hop move per loop
+    if all(len(set(e.path)) == len(e.path) for e in eps):
+        assert out.num_labels == sum(len(e.path) for e in eps)
+    else:
+        assert len(eps) < out.num_labels < sum(len(e.path) for e in eps)
+
+
+@pytest.mark.parametrize("task", OBJECT_TASKS)
+def test_object_grounding_is_supervised_and_predicted(world, policy, task):
+    eps = episodes(world, task)
+    _, _, env = world
+    out = rollout(policy, env, eps, mode="teacher", max_steps=max(len(e.path) for e in eps))
+    assert torch.isfinite(out.obj_loss) and out.obj_loss > 0
+    assert all(obj is not None for obj in out.pred_obj_ids)  # every episode ends where objects are visible
+
+
+@pytest.mark.parametrize("task", TASKS)
+def test_argmax_rollout_gives_valid_submissions(world, policy, task):
+    _, graphs, env = world
+    eps = episodes(world, task, split="val_unseen")
+    out = rollout(policy, env, eps, mode="argmax")
+    limits = max_steps_for(eps, train=False)
+    assert out.num_steps <= limits.max()
+    for ep, traj, final in zip(eps, out.trajectories, out.final_viewpoints):
+        walked = validate_trajectory(graphs[ep.scan], traj, ep.start_vp)  # every move along an edge
+        assert walked[-1] == final
+        assert all(isinstance(h, float) and isinstance(e, float) for _, h, e in traj)
+    metrics = evaluate(task, eps, predictions(eps, out), graphs)
+    assert metrics["missing"] == 0 and metrics["num_episodes"] == len(eps)
+    assert out.nav_loss == 0 and not out.nav_loss.requires_grad
+
+
+def test_sampled_dagger_iteration_trains(world):
+    """A DAgger iteration (teacher 0.2 + sample 1.0) back-propagates into the text, panorama and both branches."""
+    _, _, env = world
+    torch.manual_seed(0)
+    policy = build_policy("tiny", img_feat_dim=env.views.feature_dim, moe={"routing": "multi", "position": "query"})
+    eps = episodes(world, "r2r", split="train", n=6)
+    teacher = rollout(policy, env, eps, mode="teacher")
+    sample = rollout(policy, env, eps, mode="sample", generator=torch.Generator().manual_seed(0))
+    loss = 0.2 * teacher.nav_loss + sample.nav_loss + 0.8 * (teacher.balance_loss + sample.balance_loss) / 2
+    loss.backward()
+    for name in ("text_layers.0", "pano_layers.0", "local_branch.layers.0", "global_branch.layers.0",
+                 "global_branch.router"):  # fmt: skip
+        grads = [p.grad for n, p in policy.named_parameters() if n.startswith(name)]
+        assert grads and all(g is not None for g in grads), name
+        assert any(g.abs().sum() > 0 for g in grads), name
+    limits = max_steps_for(eps, train=True)
+    assert sample.num_steps <= limits.max() and len(sample.routing) == sample.num_steps
+    assert np.all([a.shape == (len(eps),) for a in sample.routing_active])
