@@ -4,7 +4,8 @@ One navigation step = ``encode_panorama`` (36 views + 8 objects) + ``navigate`` 
 map, local branch over [stop] + the panorama, fusion, object grounding), then backward of the summed scores and
 the balance loss. The instruction (40 tokens) is encoded once beforehand, as the agent does per episode.
 Inputs come from ``samenav.models.synthetic`` (contract-valid, random). Best of ``--repeats`` after warm-up,
-CPU, one torch thread by default (``--threads``); variants are timed in interleaved rounds.
+CPU, one torch thread by default (``--threads``); variants are timed in interleaved rounds; the ratio uses process
+CPU time (robust on a shared machine), wall time is recorded too.
 
 Rows: for ``tiny`` and ``small`` the dense model, SAME routing (``multi``) at query / kv / ffn with 8 experts
 top-2, token routing at ffn, and query experts with 4 / 8 / 16 experts (the cost must not grow with E at fixed k).
@@ -68,17 +69,22 @@ def make_step(model: str, moe: MoEConfig | None) -> Callable[[], None]:
     return one_step
 
 
-def best_times(steps: list[Callable[[], None]], repeats: int, warmup: int = 2) -> list[float]:
-    """Best wall time of each step; rounds interleave the variants so machine load hits them alike."""
+def best_times(steps: list[Callable[[], None]], repeats: int, warmup: int = 2) -> list[tuple[float, float]]:
+    """Best (wall, process CPU) seconds of each step; rounds interleave the variants so load hits them alike.
+
+    With one torch thread the process CPU time is the compute itself, nearly free of the waits a shared machine
+    adds to wall time, so the ratios use it.
+    """
     for step in steps:
         for _ in range(warmup):
             step()
-    best = [float("inf")] * len(steps)
+    best = [(float("inf"), float("inf"))] * len(steps)
     for _ in range(repeats):
         for i, step in enumerate(steps):
-            start = time.perf_counter()
+            wall, cpu = time.perf_counter(), time.process_time()
             step()
-            best[i] = min(best[i], time.perf_counter() - start)
+            wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
+            best[i] = (min(best[i][0], wall), min(best[i][1], cpu))
     return best
 
 
@@ -86,10 +92,12 @@ def run(models: list[str], repeats: int) -> dict[str, Any]:
     rows = []
     for model in models:
         times = best_times([make_step(model, moe) for _, moe in VARIANTS], repeats)
-        dense = times[0]
-        for (label, _), t in zip(VARIANTS, times, strict=True):
-            rows.append({"model": model, "variant": label, "ms": round(1000 * t, 2), "ratio": round(t / dense, 3)})
-            print(f"{model:6s} {label:18s} {1000 * t:8.2f} ms  x{t / dense:.3f}", flush=True)
+        dense_cpu = times[0][1]
+        for (label, _), (wall, cpu) in zip(VARIANTS, times, strict=True):
+            rows.append({"model": model, "variant": label, "cpu_ms": round(1000 * cpu, 2),
+                         "wall_ms": round(1000 * wall, 2), "ratio": round(cpu / dense_cpu, 3)})
+            print(f"{model:6s} {label:18s} cpu {1000 * cpu:8.2f} ms  wall {1000 * wall:8.2f} ms  "
+                  f"x{cpu / dense_cpu:.3f}", flush=True)
     same = {r["model"]: r["ratio"] for r in rows if r["variant"] == "multi/query E=8"}
     return {
         "benchmark": "model step (encode_panorama + navigate, forward + backward)",
@@ -99,6 +107,7 @@ def run(models: list[str], repeats: int) -> dict[str, Any]:
         "torch_threads": torch.get_num_threads(),
         "torch": torch.__version__,
         "machine": platform.processor() or platform.machine(),
+        "ratio": "best process CPU time / dense best process CPU time, same model",
         "goal": f"SAME multi/query E=8 top-2 <= {GOAL}x dense",
         "goal_met": {m: r <= GOAL for m, r in same.items()},
         "rows": rows,

@@ -152,3 +152,34 @@ def test_unknown_moe_key_and_impossible_top_k_fail_clearly() -> None:
     with pytest.raises(ValueError, match="top_k"):
         MoEConfig(routing="multi", num_experts=2, top_k=3)
 
+
+
+def test_per_sample_expert_projection_has_exact_gradients() -> None:
+    from samenav.models.moe import _PerSampleExperts
+
+    torch.manual_seed(0)
+    x = torch.randn(3, 4, 5, dtype=torch.double, requires_grad=True)
+    weight = torch.randn(4, 6, 5, dtype=torch.double, requires_grad=True)
+    bias = torch.randn(4, 6, dtype=torch.double, requires_grad=True)
+    idx = torch.tensor([[0, 2], [3, 0], [0, 2]])  # samples 0 and 2 share experts: their gradients add up
+    w = torch.rand(3, 2, dtype=torch.double, requires_grad=True)
+    assert torch.autograd.gradcheck(_PerSampleExperts.apply, (x, weight, bias, idx, w))
+
+
+def test_per_sample_expert_projection_keeps_no_copy_of_the_expert_weights_for_backward() -> None:
+    """Only the input and the decision are saved: a gathered (B, k, out, in) copy per layer and step would cost
+    more memory than the layer's activations over an episode."""
+    moe = MoELinear(64, 64, num_experts=8)
+    params = {p.untyped_storage().data_ptr() for p in moe.parameters()}
+    saved: list[int] = []
+
+    def pack(t: torch.Tensor) -> torch.Tensor:
+        if t.untyped_storage().data_ptr() not in params:
+            saved.append(t.numel())
+        return t
+
+    x = torch.randn(16, 10, 64, requires_grad=True)
+    route = decision(torch.randn(16, 8).softmax(-1), 2)
+    with torch.autograd.graph.saved_tensors_hooks(pack, lambda t: t):
+        moe(x, route)
+    assert sum(saved) <= x.numel() + 2 * 16 * 2  # x, plus the (B, k) indices and weights

@@ -139,12 +139,57 @@ def _group_by_expert(idx: Tensor, weight: Tensor, num_experts: int) -> tuple[Ten
     return order // top_k, weight.reshape(-1)[order], counts
 
 
+def _mix(stack: Tensor, idx: Tensor, weight: Tensor) -> Tensor:
+    """``sum_j weight[:, j] * stack[idx[:, j]]`` -> (B, ...), one (B, ...) gather at a time."""
+    shape = (-1,) + (1,) * (stack.dim() - 1)
+    out = weight[:, 0].reshape(shape) * stack[idx[:, 0]]
+    for j in range(1, idx.shape[1]):
+        out = out + weight[:, j].reshape(shape) * stack[idx[:, j]]
+    return out
+
+
+class _PerSampleExperts(torch.autograd.Function):
+    """``y[b] = x[b] (sum_j w[b, j] W[idx[b, j]])^T + sum_j w[b, j] c[idx[b, j]]`` with a lean backward.
+
+    Autograd through a gather would keep a ``(B, k, out, in)`` copy of the chosen expert weights (and the mixed
+    ``(B, out, in)`` matrix) alive for every layer and every navigation step of an episode — at paper size about
+    110 MB per layer and step, more than the layer's activations. Here only ``x`` and the routing decision are
+    saved; the mixed matrix is recomputed in backward (``B * k * out * in`` multiply-adds, cheap next to the matmul).
+    """
+
+    @staticmethod
+    @torch.amp.custom_fwd(device_type="cuda")
+    def forward(ctx: Any, x: Tensor, weight: Tensor, bias: Tensor, idx: Tensor, w: Tensor) -> Tensor:
+        ctx.save_for_backward(x, weight, bias, idx, w)
+        mixed = _mix(weight, idx, w.to(weight.dtype)).to(x.dtype)  # (B, out, in)
+        mixed_bias = _mix(bias, idx, w.to(bias.dtype)).to(x.dtype)  # (B, out)
+        return torch.baddbmm(mixed_bias.unsqueeze(1), x, mixed.transpose(1, 2))
+
+    @staticmethod
+    @torch.amp.custom_bwd(device_type="cuda")
+    def backward(ctx: Any, grad_out: Tensor) -> tuple[Tensor | None, ...]:
+        x, weight, bias, idx, w = ctx.saved_tensors
+        mixed = _mix(weight, idx, w.to(weight.dtype)).to(grad_out.dtype)
+        grad_x = torch.bmm(grad_out, mixed) if ctx.needs_input_grad[0] else None
+        grad_mixed = torch.bmm(grad_out.transpose(1, 2), x.to(grad_out.dtype)).to(weight.dtype)  # (B, out, in)
+        grad_mixed_bias = grad_out.sum(dim=1).to(bias.dtype)  # (B, out)
+        grad_weight, grad_bias = torch.zeros_like(weight), torch.zeros_like(bias)
+        grad_w = torch.zeros(w.shape, dtype=weight.dtype, device=w.device)
+        for j in range(idx.shape[1]):
+            e, wj = idx[:, j], w[:, j].to(weight.dtype)
+            grad_weight.index_add_(0, e, wj[:, None, None] * grad_mixed)
+            grad_bias.index_add_(0, e, wj[:, None] * grad_mixed_bias)
+            if ctx.needs_input_grad[4]:
+                grad_w[:, j] = (grad_mixed * weight[e]).sum(dim=(1, 2)) + (grad_mixed_bias * bias[e]).sum(dim=1)
+        return grad_x, grad_weight, grad_bias, None, grad_w.to(w.dtype) if ctx.needs_input_grad[4] else None
+
+
 class MoELinear(nn.Module):
     """``E`` experts ``Linear(in, out)`` replacing one projection (``W_q``, or ``W_k`` / ``W_v``).
 
     Per-sample routing: because an expert is linear, ``sum_k w_k (W_k x + b_k) = (sum_k w_k W_k) x + sum_k w_k b_k``;
-    we gather the k chosen weights of each sample, mix them into one ``(B, out, in)`` matrix and run a single
-    batched matmul. The cost is the dense projection plus ``B * k * in * out`` for the mix — flat in ``E``.
+    we mix the k chosen weights of each sample into one ``(B, out, in)`` matrix and run a single batched matmul
+    (``_PerSampleExperts``). The cost is the dense projection plus ``B * k * in * out`` for the mix — flat in ``E``.
     Token routing groups rows by expert instead (Mixtral style).
     """
 
@@ -167,10 +212,8 @@ class MoELinear(nn.Module):
         """``x`` (B, L, in); ``route.topk_idx`` (B, k) per sample or (B, L, k) per token."""
         if route.topk_idx.dim() == x.dim():
             return self._forward_tokens(x, route)
-        idx, w = route.topk_idx, route.topk_weight.to(x.dtype)  # (B, k)
-        weight = torch.einsum("bk,bkoi->boi", w, self.weight[idx])
-        bias = torch.einsum("bk,bko->bo", w, self.bias[idx])
-        return torch.baddbmm(bias.unsqueeze(1), x, weight.transpose(1, 2))
+        out = _PerSampleExperts.apply(x, self.weight, self.bias, route.topk_idx, route.topk_weight)
+        return out  # type: ignore[no-any-return]
 
     def _forward_tokens(self, x: Tensor, route: RoutingInfo) -> Tensor:
         rows = x.reshape(-1, self.in_features)
