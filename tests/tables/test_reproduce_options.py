@@ -97,3 +97,33 @@ def test_plan_reuses_finished_runs_and_resumes_killed_ones(specs, write_run, tmp
     }  # fmt: skip
     forced, reused = plan(specs, parse_options(["tables=[balance]", f"runs_dir={tmp_path / 'runs'}", "force=true"]))
     assert reused == [] and not any("ckpt_path=last" in o for j in forced for o in j.overrides)
+
+
+@pytest.mark.parametrize("jobs", [1, 2])
+def test_stopping_reproduce_stops_its_training_jobs(tmp_path: Path, jobs: int) -> None:
+    """SIGTERM (a scheduler, `kill`) ends the running training processes too, instead of leaving them orphaned."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    (tmp_path / "sleeper.py").write_text(
+        "import os, pathlib, time\n"
+        f"pathlib.Path({str(tmp_path)!r}, f'child-{{os.getpid()}}.pid').write_text('')\n"
+        "time.sleep(120)\n"
+    )
+    env = {**os.environ, "PYTHONPATH": f"{tmp_path}{os.pathsep}{os.environ.get('PYTHONPATH', '')}"}
+    cmd = [sys.executable, "-m", "samenav.tables.reproduce", "train_module=sleeper", "tables=[balance]",
+           f"jobs={jobs}", f"runs_dir={tmp_path / 'runs'}", f"results_dir={tmp_path / 'results'}"]  # fmt: skip
+    parent = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 90
+    while len(list(tmp_path.glob("child-*.pid"))) < jobs and time.time() < deadline:
+        time.sleep(0.2)
+    children = [int(p.stem.split("-")[1]) for p in tmp_path.glob("child-*.pid")]
+    assert len(children) == jobs, "the jobs never started"
+    parent.send_signal(signal.SIGTERM)
+    assert parent.wait(timeout=60) == 128 + signal.SIGTERM
+    for child in children:
+        with pytest.raises(ProcessLookupError):
+            os.kill(child, 0)  # gone, and reaped

@@ -32,8 +32,10 @@ import math
 import os
 import platform
 import shlex
+import signal
 import subprocess
 import sys
+import threading
 import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
@@ -41,7 +43,7 @@ from dataclasses import dataclass, field, fields
 from datetime import UTC, datetime
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 from samenav.tables import figures
 from samenav.tables.collect import RUN_FILE, TableResult, collect_table, read_run, run_dir
@@ -253,6 +255,48 @@ def _write_record(job: Job, record: dict[str, Any]) -> None:
     tmp.replace(job.path / RUN_FILE)
 
 
+_CHILDREN: set[subprocess.Popen[bytes]] = set()
+_CHILDREN_LOCK = threading.Lock()
+
+
+def _run_child(
+    command: list[str], out: IO[str], err: IO[str], env: dict[str, str], timeout_s: float | None
+) -> int | None:
+    """Run a training process to its end; None when it ran past ``timeout_s`` (then it is killed)."""
+    proc = subprocess.Popen(command, stdout=out, stderr=err, env=env)
+    with _CHILDREN_LOCK:
+        _CHILDREN.add(proc)
+    try:
+        return proc.wait(timeout=timeout_s)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
+        return None
+    except BaseException:  # interrupted while waiting (this thread got the signal): the job ends with us
+        _stop([proc])
+        raise
+    finally:
+        with _CHILDREN_LOCK:
+            _CHILDREN.discard(proc)
+
+
+def stop_children() -> None:
+    """Terminate the training processes still running (this process is being stopped: they must not outlive it)."""
+    with _CHILDREN_LOCK:
+        procs = list(_CHILDREN)
+    _stop(procs)
+
+
+def _stop(procs: Sequence[subprocess.Popen[bytes]]) -> None:
+    for proc in procs:
+        proc.terminate()
+    for proc in procs:
+        try:
+            proc.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+
+
 def run_subprocess(job: Job, timeout_s: float | None) -> dict[str, Any]:
     """Run one job as ``python -m samenav.train ...``; logs go to the run directory."""
     job.path.mkdir(parents=True, exist_ok=True)
@@ -260,10 +304,7 @@ def run_subprocess(job: Job, timeout_s: float | None) -> dict[str, Any]:
     env = dict(os.environ)  # Hydra's short error message, so the table shows the cause, not a traceback
     out_path, err_path = job.path / STDOUT_LOG, job.path / STDERR_LOG
     with out_path.open("w") as out, err_path.open("w") as err:
-        try:
-            rc = subprocess.run(job.command, stdout=out, stderr=err, env=env, timeout=timeout_s, check=False).returncode
-        except subprocess.TimeoutExpired:
-            rc = None
+        rc = _run_child(job.command, out, err, env, timeout_s)
     tail = _clean_tail(err_path.read_text(errors="replace"))
     where = f"log: {err_path}"
     if rc is None:
@@ -310,10 +351,19 @@ def run_jobs(jobs: Sequence[Job], opts: Options, log: Callable[[str], None] = pr
             + (f" — {first[0]}" if first else ""))  # fmt: skip
         return record
 
-    if opts.jobs <= 1:
-        return [one(x) for x in enumerate(jobs)]
-    with ThreadPoolExecutor(max_workers=opts.jobs) as pool:
-        return list(pool.map(one, enumerate(jobs)))
+    try:
+        if opts.jobs <= 1:
+            return [one(x) for x in enumerate(jobs)]
+        with ThreadPoolExecutor(max_workers=opts.jobs) as pool:
+            try:
+                return list(pool.map(one, enumerate(jobs)))
+            except BaseException:
+                pool.shutdown(wait=False, cancel_futures=True)
+                stop_children()  # before leaving the pool, which waits for its threads, which wait for their jobs
+                raise
+    except BaseException:  # Ctrl-C / SIGTERM: stop the jobs too; finished runs stay, the rest resumes next time
+        stop_children()
+        raise
 
 
 def write_table(table: TableResult, out_dir: Path) -> list[Path]:
@@ -446,12 +496,17 @@ def reproduce(opts: Options, log: Callable[[str], None] = print, command: str | 
     return summary
 
 
+def _terminate(signum: int, frame: Any) -> None:
+    raise SystemExit(128 + signum)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if any(a in ("-h", "--help", "help") for a in argv):
         print(__doc__)
         return 0
     command = shlex.join(["python", "-m", "samenav.tables.reproduce", *argv])
+    signal.signal(signal.SIGTERM, _terminate)  # so a killed sweep stops its training jobs (see run_jobs)
     summary = reproduce(parse_options(argv), command=command)
     return 1 if summary.failed else 0
 
