@@ -27,6 +27,7 @@ specs_dir, runs_dir, results_dir.
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import os
@@ -232,6 +233,17 @@ def _clean_tail(text: str, lines: int = _TAIL_LINES) -> str:
     return "\n".join(kept[-lines:])
 
 
+@functools.cache
+def code_version() -> str | None:
+    """``git describe`` of the checkout the jobs ran from (``-dirty`` with uncommitted changes); None outside git."""
+    try:
+        out = subprocess.run(["git", "describe", "--always", "--dirty"], cwd=ROOT, capture_output=True, text=True,
+                             timeout=10, check=False)  # fmt: skip
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return out.stdout.strip() or None
+
+
 def _record(job: Job, status: str, started: float, **extra: Any) -> dict[str, Any]:
     return {
         "status": status,
@@ -244,6 +256,7 @@ def _record(job: Job, status: str, started: float, **extra: Any) -> dict[str, An
         "wall_time_s": round(time.time() - started, 3),
         "host": platform.node(),
         "python": platform.python_version(),
+        "code": code_version(),
         **extra,
     }
 
@@ -434,6 +447,7 @@ def write_index(
         "",
         f"- command: `{command or 'samenav.tables.reproduce.reproduce(...)'}`",
         f"- seeds: {', '.join(map(str, opts.seeds))}",
+        f"- code: `{code_version()}` (each run's `run.json` records the version it ran)",
         f"- machine: {machine()}",
         f"- generated {datetime.now(UTC).isoformat(timespec='seconds')}; this invocation took "
         f"{format_duration(elapsed_s)}; the finished runs behind these tables took "
