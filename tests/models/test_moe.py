@@ -154,13 +154,14 @@ def test_unknown_moe_key_and_impossible_top_k_fail_clearly() -> None:
 
 
 
-def test_per_sample_expert_projection_has_exact_gradients() -> None:
+@pytest.mark.parametrize("num_experts", [4, 7])  # E <= B * k mixes with one GEMM, larger E gathers the chosen k
+def test_per_sample_expert_projection_has_exact_gradients(num_experts: int) -> None:
     from samenav.models.moe import _PerSampleExperts
 
     torch.manual_seed(0)
     x = torch.randn(3, 4, 5, dtype=torch.double, requires_grad=True)
-    weight = torch.randn(4, 6, 5, dtype=torch.double, requires_grad=True)
-    bias = torch.randn(4, 6, dtype=torch.double, requires_grad=True)
+    weight = torch.randn(num_experts, 6, 5, dtype=torch.double, requires_grad=True)
+    bias = torch.randn(num_experts, 6, dtype=torch.double, requires_grad=True)
     idx = torch.tensor([[0, 2], [3, 0], [0, 2]])  # samples 0 and 2 share experts: their gradients add up
     w = torch.rand(3, 2, dtype=torch.double, requires_grad=True)
     assert torch.autograd.gradcheck(_PerSampleExperts.apply, (x, weight, bias, idx, w))
@@ -182,4 +183,4 @@ def test_per_sample_expert_projection_keeps_no_copy_of_the_expert_weights_for_ba
     route = decision(torch.randn(16, 8).softmax(-1), 2)
     with torch.autograd.graph.saved_tensors_hooks(pack, lambda t: t):
         moe(x, route)
-    assert sum(saved) <= x.numel() + 2 * 16 * 2  # x, plus the (B, k) indices and weights
+    assert sum(saved) <= x.numel() + 16 * (2 + 2 + 8)  # x, the (B, k) indices and weights, their (B, E) scatter

@@ -139,13 +139,24 @@ def _group_by_expert(idx: Tensor, weight: Tensor, num_experts: int) -> tuple[Ten
     return order // top_k, weight.reshape(-1)[order], counts
 
 
-def _mix(stack: Tensor, idx: Tensor, weight: Tensor) -> Tensor:
-    """``sum_j weight[:, j] * stack[idx[:, j]]`` -> (B, ...), one (B, ...) gather at a time."""
-    shape = (-1,) + (1,) * (stack.dim() - 1)
-    out = weight[:, 0].reshape(shape) * stack[idx[:, 0]]
-    for j in range(1, idx.shape[1]):
-        out = out + weight[:, j].reshape(shape) * stack[idx[:, j]]
-    return out
+def _mix(stack: Tensor, idx: Tensor, w: Tensor, dense: Tensor | None) -> Tensor:
+    """``sum_j w[:, j] * stack[idx[:, j]]`` for a flattened expert stack ``(E, D)`` -> ``(B, D)``.
+
+    ``dense`` (B, E) = the same weights scattered over all experts: then one GEMM reads the stack once (cheapest
+    while E <= B * k); else a gather of the k chosen rows per sample and a batched matmul.
+    """
+    if dense is not None:
+        return dense @ stack
+    return torch.bmm(w.unsqueeze(1), stack[idx]).squeeze(1)
+
+
+def _mix_backward(stack: Tensor, grad: Tensor, idx: Tensor, w: Tensor, dense: Tensor | None) -> tuple[Tensor, Tensor]:
+    """Gradients of ``_mix`` w.r.t. the stack ``(E, D)`` and the weights ``(B, k)``, given ``grad`` (B, D)."""
+    if dense is not None:
+        return dense.t() @ grad, (grad @ stack.t()).gather(1, idx)
+    per_choice = (w.unsqueeze(2) * grad.unsqueeze(1)).flatten(0, 1)  # (B * k, D)
+    grad_stack = torch.zeros_like(stack).index_add_(0, idx.reshape(-1), per_choice)
+    return grad_stack, torch.bmm(stack[idx], grad.unsqueeze(2)).squeeze(2)
 
 
 class _PerSampleExperts(torch.autograd.Function):
@@ -154,34 +165,41 @@ class _PerSampleExperts(torch.autograd.Function):
     Autograd through a gather would keep a ``(B, k, out, in)`` copy of the chosen expert weights (and the mixed
     ``(B, out, in)`` matrix) alive for every layer and every navigation step of an episode — at paper size about
     110 MB per layer and step, more than the layer's activations. Here only ``x`` and the routing decision are
-    saved; the mixed matrix is recomputed in backward (``B * k * out * in`` multiply-adds, cheap next to the matmul).
+    saved; the mixed matrix is recomputed in backward (``B * min(E, B k) * out * in`` multiply-adds, small next to
+    the projection itself, and bounded in E).
     """
 
     @staticmethod
     @torch.amp.custom_fwd(device_type="cuda")
     def forward(ctx: Any, x: Tensor, weight: Tensor, bias: Tensor, idx: Tensor, w: Tensor) -> Tensor:
-        ctx.save_for_backward(x, weight, bias, idx, w)
-        mixed = _mix(weight, idx, w.to(weight.dtype)).to(x.dtype)  # (B, out, in)
-        mixed_bias = _mix(bias, idx, w.to(bias.dtype)).to(x.dtype)  # (B, out)
+        num_experts, out_f, in_f = weight.shape
+        ctx.w_dtype = w.dtype
+        w = w.to(weight.dtype)
+        dense = None
+        if num_experts <= idx.numel():
+            dense = torch.zeros(idx.shape[0], num_experts, dtype=weight.dtype, device=weight.device)
+            dense.scatter_(1, idx, w)
+        ctx.save_for_backward(x, weight, bias, idx, w, dense)
+        ctx.dense = dense is not None
+        mixed = _mix(weight.reshape(num_experts, -1), idx, w, dense).view(-1, out_f, in_f).to(x.dtype)
+        mixed_bias = _mix(bias, idx, w, dense).to(x.dtype)
         return torch.baddbmm(mixed_bias.unsqueeze(1), x, mixed.transpose(1, 2))
 
     @staticmethod
     @torch.amp.custom_bwd(device_type="cuda")
     def backward(ctx: Any, grad_out: Tensor) -> tuple[Tensor | None, ...]:
-        x, weight, bias, idx, w = ctx.saved_tensors
-        mixed = _mix(weight, idx, w.to(weight.dtype)).to(grad_out.dtype)
-        grad_x = torch.bmm(grad_out, mixed) if ctx.needs_input_grad[0] else None
-        grad_mixed = torch.bmm(grad_out.transpose(1, 2), x.to(grad_out.dtype)).to(weight.dtype)  # (B, out, in)
-        grad_mixed_bias = grad_out.sum(dim=1).to(bias.dtype)  # (B, out)
-        grad_weight, grad_bias = torch.zeros_like(weight), torch.zeros_like(bias)
-        grad_w = torch.zeros(w.shape, dtype=weight.dtype, device=w.device)
-        for j in range(idx.shape[1]):
-            e, wj = idx[:, j], w[:, j].to(weight.dtype)
-            grad_weight.index_add_(0, e, wj[:, None, None] * grad_mixed)
-            grad_bias.index_add_(0, e, wj[:, None] * grad_mixed_bias)
-            if ctx.needs_input_grad[4]:
-                grad_w[:, j] = (grad_mixed * weight[e]).sum(dim=(1, 2)) + (grad_mixed_bias * bias[e]).sum(dim=1)
-        return grad_x, grad_weight, grad_bias, None, grad_w.to(w.dtype) if ctx.needs_input_grad[4] else None
+        x, weight, bias, idx, w, dense = ctx.saved_tensors
+        dense = dense if ctx.dense else None
+        num_experts, out_f, in_f = weight.shape
+        stack = weight.reshape(num_experts, -1)
+        grad_x = None
+        if ctx.needs_input_grad[0]:
+            mixed = _mix(stack, idx, w, dense).view(-1, out_f, in_f).to(grad_out.dtype)
+            grad_x = torch.bmm(grad_out, mixed)
+        grad_mixed = torch.bmm(grad_out.transpose(1, 2), x.to(grad_out.dtype)).flatten(1).to(weight.dtype)
+        grad_weight, grad_w = _mix_backward(stack, grad_mixed, idx, w, dense)
+        grad_bias, grad_w_bias = _mix_backward(bias, grad_out.sum(dim=1).to(bias.dtype), idx, w, dense)
+        return grad_x, grad_weight.view_as(weight), grad_bias, None, (grad_w + grad_w_bias).to(ctx.w_dtype)
 
 
 class MoELinear(nn.Module):
