@@ -50,3 +50,14 @@ def eval_cfg(tiny_world: Path) -> Callable[..., DictConfig]:
         return compose_config("eval", [*base, *overrides], run_dir)
 
     return make
+
+
+@pytest.fixture(scope="module")
+def finished_run(tiny_world: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The folder of a finished one-step run (tiny model): metrics.json, best.ckpt, last.ckpt, submissions."""
+    from samenav.train.run import train
+
+    out = tmp_path_factory.mktemp("finished")
+    train(compose_config("train", [*FAST, f"data.root={tiny_world}", "trainer.max_steps=1",
+                                   "trainer.val_check_interval=1"], out))  # fmt: skip
+    return out

@@ -244,14 +244,17 @@ class NavDataModule(L.LightningDataModule):
 
     @property
     def eval_tasks(self) -> list[str]:
-        """Validation tasks that can run in the discrete environment (R2R-CE needs the continuous one)."""
-        tasks = []
-        for task in self.val_tasks:
-            if task in EVAL_ONLY_TASKS and not _has_continuous_env():
-                log.warning("skipping %s: no continuous environment (samenav.sim.continuous) is available", task)
-                continue
-            tasks.append(task)
-        return tasks
+        """Validation tasks that run in the discrete environment.
+
+        R2R-CE needs the continuous environment's own rollout (waypoint predictor + controller), which the discrete
+        evaluation here does not drive; it is skipped with a warning.
+        """
+        skipped = [t for t in self.val_tasks if t in EVAL_ONLY_TASKS]
+        if skipped and not getattr(self, "_warned_eval_only", False):
+            log.warning("skipping %s: evaluated in the continuous environment, not by the discrete rollouts",
+                        ", ".join(skipped))  # fmt: skip
+            self._warned_eval_only = True
+        return [t for t in self.val_tasks if t not in EVAL_ONLY_TASKS]
 
     # -- data ------------------------------------------------------------------------------------------------
     def prepare_data(self) -> None:
@@ -356,12 +359,6 @@ class NavDataModule(L.LightningDataModule):
     @property
     def val_keys(self) -> list[tuple[str, str]]:
         return [(split, task) for split, task, _ in self.val_sets]
-
-
-def _has_continuous_env() -> bool:
-    import importlib.util
-
-    return importlib.util.find_spec("samenav.sim.continuous") is not None
 
 
 __all__ = [

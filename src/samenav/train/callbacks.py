@@ -1,8 +1,9 @@
 """Training callbacks beyond Lightning's own (conf/callbacks wires them up).
 
-``LastCheckpoint`` keeps ``checkpoints/last.ckpt`` current: every ``every_n_train_steps`` steps and when training
-ends (Lightning's ``ModelCheckpoint`` skips the final step when an earlier ``last`` exists), so ``ckpt_path=last``
-loses at most ``every_n_train_steps`` steps of a killed run and a finished run can be extended exactly.
+``LastCheckpoint`` keeps ``checkpoints/last.ckpt`` current: every ``every_n_train_steps`` steps, after every
+validation (so the best-checkpoint bookkeeping survives a restart) and when training ends (Lightning's
+``ModelCheckpoint`` skips the final step when an earlier ``last`` exists), so ``ckpt_path=last`` loses at most
+``every_n_train_steps`` steps of a killed run and a finished run can be extended exactly.
 
 ``RoutingStatsLogger`` sends the MoE routing statistics (expert shares and usage entropy per task and router) to
 the loggers after every validation and keeps ``routing_val.json`` / ``routing_train.json`` in the run folder, the
@@ -27,6 +28,14 @@ class LastCheckpoint(ModelCheckpoint):
     def __init__(self, dirpath: str | Path, every_n_train_steps: int = 100) -> None:
         super().__init__(dirpath=dirpath, save_top_k=0, save_last=True, every_n_train_steps=every_n_train_steps,
                          enable_version_counter=False)  # fmt: skip
+
+    def on_validation_end(self, trainer: L.Trainer, pl_module: Any) -> None:
+        """Save again after validation: the best-checkpoint state changed, and a resumed run must not lose it."""
+        from lightning.pytorch.trainer.states import TrainerFn
+
+        if trainer.fast_dev_run or trainer.sanity_checking or trainer.state.fn != TrainerFn.FITTING:
+            return
+        self._save_last_checkpoint(trainer, self._monitor_candidates(trainer))
 
     def on_train_end(self, trainer: L.Trainer, pl_module: Any) -> None:
         if self._should_skip_saving_checkpoint(trainer):

@@ -50,9 +50,23 @@ def run_record(cfg: DictConfig) -> dict[str, Any]:
     }
 
 
+def instantiate_checked(node: Any, key: str, **kwargs: Any) -> Any:
+    """``hydra.utils.instantiate`` whose failures surface as the samenav error the constructor raised, or as a
+    ``ConfigError`` naming the config key (Hydra wraps them in ``InstantiationException``)."""
+    from hydra.errors import InstantiationException
+
+    try:
+        return instantiate(node, **kwargs)
+    except InstantiationException as err:
+        cause = err.__cause__
+        if isinstance(cause, SamenavRunError):
+            raise cause from None
+        raise ConfigError(f"{key}: {cause if cause is not None else err}") from None
+
+
 def build_datamodule(cfg: DictConfig) -> NavDataModule:
     """The datamodule from ``cfg.data`` (its constructor validates task names, ratios, splits, batching)."""
-    dm = instantiate(cfg.data, _convert_="all")
+    dm = instantiate_checked(cfg.data, "data", _convert_="all")
     if not isinstance(dm, NavDataModule):
         raise ConfigError(f"data._target_ must build a NavDataModule, got {type(dm).__name__}")
     return dm
@@ -93,10 +107,11 @@ def build_module(cfg: DictConfig) -> NavLightningModule:
         raise ConfigError(f"model/moe/algo config: {err}") from None
 
 
-def _instantiate_all(node: Any) -> list[Any]:
+def _instantiate_all(node: Any, key: str) -> list[Any]:
     if not node:
         return []
-    return [instantiate(v) for v in node.values() if isinstance(v, Mapping) and "_target_" in v]
+    return [instantiate_checked(v, f"{key}.{name}") for name, v in node.items()
+            if isinstance(v, Mapping) and "_target_" in v]  # fmt: skip
 
 
 def write_running(path: Path, run: Mapping[str, Any]) -> None:
@@ -149,9 +164,9 @@ def train(cfg: DictConfig) -> dict[str, Any]:
         check_compatible(saved["state_dict"], module.state_dict(), ckpt,
                          saved_hparams=saved.get("hyper_parameters"), current_hparams=dict(module.hparams))  # fmt: skip
         run["resumed_from"] = str(ckpt)
-    callbacks = _instantiate_all(cfg.get("callbacks"))
-    loggers = _instantiate_all(cfg.get("logger"))
-    trainer: L.Trainer = instantiate(cfg.trainer, callbacks=callbacks, logger=loggers or False)
+    callbacks = _instantiate_all(cfg.get("callbacks"), "callbacks")
+    loggers = _instantiate_all(cfg.get("logger"), "logger")
+    trainer: L.Trainer = instantiate_checked(cfg.trainer, "trainer", callbacks=callbacks, logger=loggers or False)
 
     if trainer.is_global_zero:
         out.mkdir(parents=True, exist_ok=True)
@@ -177,9 +192,10 @@ def train(cfg: DictConfig) -> dict[str, Any]:
         return {}
     if ckpt is not None:
         start_step = int(load_checkpoint_file(ckpt).get("global_step", 0))
-    steps = trainer.global_step - start_step
+    global_step = _final_step(trainer, out)
+    steps = global_step - start_step
     run.update({
-        "global_step": trainer.global_step,
+        "global_step": global_step,
         "train_time_s": train_time,
         "train_it_per_s": steps / train_time if train_time > 0 else None,
         "batch_size": int(cfg.data.batch_size) * int(trainer.world_size),
@@ -202,6 +218,14 @@ def train(cfg: DictConfig) -> dict[str, Any]:
     write_metrics(metrics_path, metrics, run)
     log.info("metrics written to %s", metrics_path)
     return read_metrics(metrics_path)
+
+
+def _final_step(trainer: L.Trainer, out: Path) -> int:
+    """The trainer's step; under ddp_spawn the main process never ran a step, so read the final last.ckpt."""
+    last = out / "checkpoints" / "last.ckpt"
+    if trainer.global_step == 0 and last.is_file():
+        return int(load_checkpoint_file(last).get("global_step", 0))
+    return int(trainer.global_step)
 
 
 def _best_checkpoint(trainer: L.Trainer) -> Path | None:

@@ -1,0 +1,35 @@
+"""Data-parallel training (CPU ddp_spawn, 2 processes) and Hydra multirun from the command line."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+
+from samenav.train.results import read_metrics
+from samenav.train.run import train
+
+
+@pytest.mark.slow
+def test_ddp_spawn_on_two_cpu_processes(train_cfg, tmp_path):
+    out = tmp_path / "ddp"
+    metrics = train(train_cfg(out, "trainer=ddp", "trainer.strategy=ddp_spawn", "trainer.accelerator=cpu",
+                              "trainer.devices=2", "trainer.max_steps=2", "trainer.val_check_interval=2"))  # fmt: skip
+    run = metrics["run"]
+    assert run["status"] == "done" and run["global_step"] == 2
+    assert run["batch_size"] == 4  # data.batch_size=2 per rank x 2 ranks
+    assert "val_unseen/r2r/sr" in metrics and (out / "checkpoints" / "best.ckpt").is_file()
+
+
+@pytest.mark.slow
+def test_multirun_sweeps_seeds(tiny_world, tmp_path):
+    proc = subprocess.run(
+        [sys.executable, "-m", "samenav.train", "-m", "profile=smoke", "logger=csv", f"data.root={tiny_world}",
+         "seed=0,1", "trainer.max_steps=1", "evaluate=false", "torch_threads=1", "~callbacks.progress",
+         "trainer.enable_progress_bar=false", f"hydra.sweep.dir={tmp_path}"],
+        capture_output=True, text=True, timeout=600,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    seeds = sorted(read_metrics(tmp_path / str(job) / "metrics.json")["run"]["seed"] for job in (0, 1))
+    assert seeds == [0, 1]
