@@ -136,3 +136,9 @@ def test_hydra_launcher_runs_one_row_as_a_one_job_multirun(tiny_world: Path, tmp
     assert json.loads((run / "config.json").read_text())["moe"]["balance_coef"] == 1.0  # the row's override
     rows = {r["id"]: r for r in json.loads((results / "smoke" / "balance.json").read_text())["rows"]}
     assert rows["lambda_1_0"]["status"] == "done" and rows["lambda_0_2"]["status"] == "missing"
+    # the same (real) Hydra job folder, imported into another run layout, is recognised as this row
+    other = tmp_path / "imported"
+    imported = _reproduce("profile=smoke", f"runs_dir={other}", f"results_dir={results}", "collect_only=true",
+                          "tables=[balance]", f"import_from={run}", timeout=300)  # fmt: skip
+    assert imported.returncode == 0, imported.stdout + imported.stderr
+    assert (other / "smoke" / "balance" / "lambda_1_0" / "seed0" / "metrics.json").is_file(), imported.stdout

@@ -18,11 +18,14 @@ launcher as a one-job multirun (``python -m samenav.train -m ... hydra.sweeper.p
 dir>``); ``jobs=N`` keeps N of them queued at once and launcher settings go in ``train_overrides``
 (``train_overrides=[logger=csv,trainer=gpu,hydra.launcher.partition=gpu]``).
 
+Jobs already run as Hydra multiruns (``python -m samenav.train -m +experiment=<table> ...``) are brought into that
+layout with ``import_from=<multirun dir>`` (matched to rows by their configs, see ``samenav.tables.imports``).
+
 Options (``key=value``): profile, seeds, tables, only (run only these sources, ``only=[moe_routing/same]``; the
 tables still show every row), jobs (parallel subprocesses), timeout_s, force (rerun finished runs), dry_run (print
 the plan), collect_only (render from what exists), launcher, train_overrides (appended to every training command;
 default ``[logger=csv]``, e.g. ``train_overrides=[logger=csv,trainer=gpu]``), train_module (default samenav.train),
-specs_dir, runs_dir, results_dir.
+specs_dir, runs_dir, results_dir, import_from.
 """
 
 from __future__ import annotations
@@ -84,6 +87,7 @@ class Options:
     specs_dir: Path = ROOT / "experiments" / "specs"
     runs_dir: Path = ROOT / "experiments" / "runs"
     results_dir: Path = ROOT / "experiments" / "results"
+    import_from: Path | None = None
 
 
 _LISTS = ("seeds", "tables", "only", "train_overrides")
@@ -121,7 +125,7 @@ def _value(key: str, text: str) -> Any:
             return int(text)
         if key == "timeout_s":
             return None if text.lower() in ("null", "none", "") else float(text)
-        if key.endswith("_dir"):
+        if key.endswith("_dir") or key == "import_from":
             return Path(text)
     except ValueError as e:
         raise SystemExit(f"reproduce: {key}={text!r}: {e}") from e
@@ -487,6 +491,10 @@ def reproduce(opts: Options, log: Callable[[str], None] = print, command: str | 
     """Plan, run what is missing, collect and render; see the module docstring."""
     t0 = time.time()
     specs = load_specs(opts.specs_dir)
+    if opts.import_from is not None:
+        from samenav.tables.imports import import_multirun
+
+        import_multirun(opts.import_from, specs, opts.runs_dir, log)
     todo, done = plan(specs, opts)
     summary = Summary(reused=len(done))
     log(f"reproduce: profile {opts.profile}, seeds {list(opts.seeds)}: {len(todo)} run(s) to do, {len(done)} reused")
