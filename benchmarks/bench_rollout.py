@@ -83,17 +83,17 @@ def instrumented(timers: Timers, policy: torch.nn.Module, env: Any) -> Iterator[
     ]
     saved = []
     for owner, attr, name in patches:
-        original = owner.__dict__.get(attr) if isinstance(owner, type) else getattr(owner, attr)
-        saved.append((owner, attr, original))
+        own = vars(owner).get(attr)  # classes and modules: the attribute itself; instances: normally absent
+        saved.append((owner, attr, own))
         setattr(owner, attr, timers.wrap(name, getattr(owner, attr)))
     try:
         yield
     finally:
-        for owner, attr, original in reversed(saved):
-            if isinstance(owner, type):
-                setattr(owner, attr, original)
+        for owner, attr, own in reversed(saved):
+            if own is None:
+                delattr(owner, attr)  # an instance attribute shadowing its class's method
             else:
-                delattr(owner, attr)
+                setattr(owner, attr, own)
 
 
 def load_world(root: Path) -> tuple[Any, Any, list]:
