@@ -180,7 +180,6 @@ class _PerSampleExperts(torch.autograd.Function):
             dense = torch.zeros(idx.shape[0], num_experts, dtype=weight.dtype, device=weight.device)
             dense.scatter_(1, idx, w)
         ctx.save_for_backward(x, weight, bias, idx, w, dense)
-        ctx.dense = dense is not None
         mixed = _mix(weight.reshape(num_experts, -1), idx, w, dense).view(-1, out_f, in_f).to(x.dtype)
         mixed_bias = _mix(bias, idx, w, dense).to(x.dtype)
         return torch.baddbmm(mixed_bias.unsqueeze(1), x, mixed.transpose(1, 2))
@@ -189,7 +188,6 @@ class _PerSampleExperts(torch.autograd.Function):
     @torch.amp.custom_bwd(device_type="cuda")
     def backward(ctx: Any, grad_out: Tensor) -> tuple[Tensor | None, ...]:
         x, weight, bias, idx, w, dense = ctx.saved_tensors
-        dense = dense if ctx.dense else None
         num_experts, out_f, in_f = weight.shape
         stack = weight.reshape(num_experts, -1)
         grad_x = None
@@ -207,7 +205,8 @@ class MoELinear(nn.Module):
 
     Per-sample routing: because an expert is linear, ``sum_k w_k (W_k x + b_k) = (sum_k w_k W_k) x + sum_k w_k b_k``;
     we mix the k chosen weights of each sample into one ``(B, out, in)`` matrix and run a single batched matmul
-    (``_PerSampleExperts``). The cost is the dense projection plus ``B * k * in * out`` for the mix — flat in ``E``.
+    (``_PerSampleExperts``). The cost is the dense projection plus the mix — one ``(B x E) (E x in*out)`` GEMM while
+    ``E <= B k``, else a gather of the k chosen — so it stays bounded as ``E`` grows.
     Token routing groups rows by expert instead (Mixtral style).
     """
 
