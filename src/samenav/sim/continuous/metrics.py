@@ -1,0 +1,172 @@
+"""R2R-CE metrics of low-level paths: TL, NE, SR, OSR, SPL, nDTW, SDTW with free-space geodesic distances.
+
+Conventions (REFERENCE §2, VLN-CE): the agent's path is its sequence of distinct low-level positions; TL sums the
+straight steps between them (a stair flight counts one floor height); NE = geodesic(final, goal); SR = NE < 3.0 m;
+OSR = some position within 3.0 m; SPL = SR * L / max(TL, L, 0.01) with L = geodesic(start, goal) (VLN-CE's
+definition; the annotation's ``geodesic_distance`` is the graph path length, kept only for reference);
+nDTW = exp(-DTW / (3.0 * |R|)) against the reference path *densified* to a point every 0.25 m (VLN-CE scores
+against the dense locations of its ground-truth follower, so |R| counts low-level positions on both sides) with
+geodesic costs (VLN-CE uses straight-line costs; REFERENCE §5 asks for geodesics): exact straight lines where a
+path point sees a reference point, else the shorter way through either end of the reference segment (an upper
+bound, exact when the geodesic passes an end). The DTW / nDTW / SPL arithmetic is ``samenav.metrics.navigation``'s,
+fed with a cost matrix instead of a graph.
+
+Predictions are submission entries with ``instr_id`` and ``positions`` ([x, y, z] Habitat floor points, start
+first). A missing prediction scores as failure (stayed at the start), as in ``samenav.metrics.evaluate``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from samenav.data.episode import Episode
+from samenav.metrics import navigation as nav
+from samenav.metrics.evaluate import SubmissionError
+from samenav.sim.continuous.world import ContinuousWorld
+
+__all__ = ["CONTINUOUS_METRIC_KEYS", "REFERENCE_STEP", "dtw_costs", "evaluate_continuous", "score_path"]
+
+REFERENCE_STEP = 0.25  # metres between densified reference points (one forward step)
+
+CONTINUOUS_METRIC_KEYS: tuple[str, ...] = ("tl", "ne", "sr", "osr", "spl", "ndtw", "sdtw")
+_RATES = frozenset({"sr", "osr", "spl", "ndtw", "sdtw"})
+
+
+class _Costs:
+    """Just enough of a NavGraph for ``nav.dtw`` / ``nav.ndtw``: node i = row/column i of a cost matrix."""
+
+    def __init__(self, dist: np.ndarray) -> None:
+        self.dist = dist
+
+    def idx(self, i: int) -> int:
+        return int(i)
+
+
+def _points(world: ContinuousWorld, scan: str, habitat: Sequence[Sequence[float]]) -> tuple[np.ndarray, np.ndarray]:
+    pts = [world.floor_point(scan, p) for p in habitat]
+    return np.array([p[:2] for p in pts], dtype=np.float64).reshape(-1, 2), np.array([p[2] for p in pts], dtype=int)
+
+
+def _densify(xy: np.ndarray, floors: np.ndarray, step: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Points every ``step`` metres along the reference polyline: (xy, floors, segment index, fraction t)."""
+    pts, fls, segs, ts = [xy[0]], [int(floors[0])], [0], [0.0]
+    for i in range(len(xy) - 1):
+        n = max(1, int(np.ceil(float(np.hypot(*(xy[i + 1] - xy[i]))) / step)))
+        for k in range(1, n + 1):
+            t = k / n
+            pts.append(xy[i] + t * (xy[i + 1] - xy[i]))
+            fls.append(int(floors[i] if t < 0.5 else floors[i + 1]))
+            segs.append(i)
+            ts.append(t)
+    return np.array(pts).reshape(-1, 2), np.array(fls), np.array(segs), np.array(ts)
+
+
+def dtw_costs(
+    world: ContinuousWorld, scan: str, xy: np.ndarray, floors: np.ndarray, ref_xy: np.ndarray, ref_floors: np.ndarray
+) -> np.ndarray:
+    """(P, R_dense) costs between path points and the densified reference (see the module docstring)."""
+    grid, space = world.grid(scan), world.space(scan)
+    sparse = grid.pairwise(xy, floors, ref_xy, ref_floors)  # (P, R)
+    if len(ref_xy) == 1:
+        return sparse
+    dxy, dfl, seg, t = _densify(ref_xy, ref_floors, REFERENCE_STEP)
+    length = np.hypot(*(ref_xy[1:] - ref_xy[:-1]).T)[seg]  # (Rd,)
+    nxt = np.minimum(seg + 1, len(ref_xy) - 1)
+    cost = np.minimum(sparse[:, seg] + t * length, sparse[:, nxt] + (1 - t) * length)
+    # exact straight lines between points that see each other on the same floor
+    pi, rj = np.nonzero(floors[:, None] == dfl[None, :])
+    for f in np.unique(dfl).tolist():
+        sel = dfl[rj] == f
+        a, b = xy[pi[sel]], dxy[rj[sel]]
+        los = space.line_of_sight(f, a, b)
+        cost[pi[sel][los], rj[sel][los]] = np.hypot(*(a[los] - b[los]).T)
+    return cost
+
+
+def score_path(
+    world: ContinuousWorld, ep: Episode, positions: Sequence[Sequence[float]], threshold: float = nav.ERROR_MARGIN
+) -> dict[str, float]:
+    """Per-episode scores (rates 0/1) of a low-level path given in Habitat floor coordinates."""
+    extra = ep.extra or {}
+    goals = extra.get("goals") or ()
+    ref = list(extra.get("reference_path") or ())
+    if not goals or not ref:
+        raise ValueError(f"episode {ep.instr_id}: R2R-CE scoring needs 'goals' and 'reference_path' (a test split?)")
+    grid = world.grid(ep.scan)
+    space = grid.space
+    xy, floors = _points(world, ep.scan, positions)
+    gx, gy, gf = world.floor_point(ep.scan, goals[0]["position"])
+    sx, sy, sf = world.floor_point(ep.scan, extra["start_position"])
+    to_goal = grid.distances_to(xy, floors, np.array([gx, gy]), gf)
+    z = np.asarray(space.floor_z)[floors]
+    steps = np.sqrt((np.diff(xy, axis=0) ** 2).sum(1) + np.diff(z) ** 2)
+    tl = float(steps.sum())
+    ne = float(to_goal[-1])
+    sr = ne < threshold
+    shortest = grid.distance((sx, sy, sf), (gx, gy, gf))
+    rxy, rfl = _points(world, ep.scan, ref)
+    cost = dtw_costs(world, ep.scan, xy, floors, rxy, rfl)  # (P, R_dense)
+    p, r = cost.shape
+    full = np.zeros((p + r, p + r))
+    full[:p, p:] = cost
+    full[p:, :p] = cost.T
+    costs = _Costs(full)
+    pred, refs = list(range(p)), list(range(p, p + r))
+    ndtw = nav.ndtw(costs, pred, refs, threshold)  # type: ignore[arg-type]
+    return {
+        "tl": tl,
+        "ne": ne,
+        "sr": float(sr),
+        "osr": float(to_goal.min() < threshold),
+        "spl": nav.spl(float(sr), tl, shortest),
+        "ndtw": ndtw,
+        "sdtw": float(sr) * ndtw,
+    }
+
+
+def _parse(predictions: Iterable[Any], episodes: Sequence[Episode]) -> dict[str, list]:
+    known = {ep.instr_id for ep in episodes}
+    out: dict[str, list] = {}
+    for k, item in enumerate(predictions):
+        if not isinstance(item, Mapping) or "instr_id" not in item:
+            raise SubmissionError(f"prediction {k}: expected an object with 'instr_id' and 'positions'")
+        instr_id = str(item["instr_id"])
+        if instr_id in out:
+            raise SubmissionError(f"prediction {k}: duplicated instr_id {instr_id!r}")
+        if instr_id not in known:
+            raise SubmissionError(
+                f"prediction {k}: unknown instr_id {instr_id!r} (not one of the {len(known)} episodes scored)"
+            )
+        pos = item.get("positions")
+        if not isinstance(pos, list) or not pos or not all(isinstance(p, list | tuple) and len(p) == 3 for p in pos):
+            raise SubmissionError(f"prediction {k} ({instr_id}): field 'positions' must be a non-empty list of "
+                                  "[x, y, z] Habitat floor positions (the low-level path, start first)")  # fmt: skip
+        out[instr_id] = pos
+    return out
+
+
+def evaluate_continuous(
+    episodes: Sequence[Episode], predictions: Iterable[Any], world: ContinuousWorld
+) -> dict[str, float]:
+    """Means over episodes (rates in percent) plus ``num_episodes`` and ``missing``; keys as the scoring command."""
+    preds = _parse(predictions, episodes)
+    rows = []
+    for ep in episodes:
+        pos = preds.get(ep.instr_id)
+        if pos is None:
+            scores = score_path(world, ep, [ep.extra["start_position"]])
+            scores = {k: (0.0 if k in _RATES else v) for k, v in scores.items()}
+        else:
+            scores = score_path(world, ep, pos)
+        rows.append(scores)
+    out: dict[str, float] = {}
+    for key in CONTINUOUS_METRIC_KEYS:
+        vals = np.array([row[key] for row in rows], dtype=np.float64)
+        mean = float(vals.mean()) if len(vals) else 0.0
+        out[key] = 100.0 * mean if key in _RATES else mean
+    out["num_episodes"] = len(rows)
+    out["missing"] = sum(ep.instr_id not in preds for ep in episodes)
+    return out

@@ -1,0 +1,74 @@
+"""A privileged reference follower for the continuous env: picks, among the offered waypoints, the one nearest
+(geodesically) to the next reference-path point, so what limits it is only the waypoint predictor, the controller
+and the stairs. Used by the tests (it must mostly succeed) and the benchmark (a policy-free episode rate).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+from samenav.data.episode import Episode
+from samenav.sim.continuous.env import ContinuousNavEnv, add_positions
+
+__all__ = ["follow_reference"]
+
+
+def follow_reference(
+    env: ContinuousNavEnv,
+    episodes: Sequence[Episode],
+    *,
+    max_steps: int = 20,
+    reach: float = 1.0,
+    stop_radius: float = 1.0,
+) -> list[dict[str, Any]]:
+    """Run one batch; returns submission entries (``trajectory`` + ``positions``).
+
+    A reference point counts as reached within ``reach`` metres, or passed once the agent is nearer to the following
+    point than it is; the agent stops within ``stop_radius`` of the
+    last one, or when no waypoint brings it closer to the last one.
+    """
+    world = env.world
+    obs = env.reset(episodes)
+    refs = [[world.floor_point(ep.scan, p) for p in ep.extra["reference_path"]] for ep in episodes]
+    nxt = [min(1, len(r) - 1) for r in refs]
+    done = [False] * len(episodes)
+    for _ in range(max_steps):
+        targets: list[str | None] = []
+        for b, (ep, o) in enumerate(zip(episodes, obs)):
+            if done[b]:
+                targets.append(None)
+                continue
+            grid, space = world.grid(ep.scan), world.space(ep.scan)
+            st = env.states[b]
+            here = (st.x, st.y, st.floor)
+            ref = refs[b]
+            while nxt[b] < len(ref) - 1 and (
+                grid.distance(here, ref[nxt[b]]) < reach  # reached it
+                or grid.distance(here, ref[nxt[b] + 1]) < grid.distance(ref[nxt[b]], ref[nxt[b] + 1])  # passed it
+            ):
+                nxt[b] += 1
+            goal = ref[-1]
+            if grid.distance(here, goal) < stop_radius or not o.candidates:
+                done[b] = True
+                targets.append(None)
+                continue
+
+            point = ref[nxt[b]]
+
+            def cost(c: Any, point: tuple[float, float, int] = point, grid: Any = grid, space: Any = space) -> float:
+                floor = space.floor_of_z(float(c.position[2]) - space.camera_height)
+                return grid.distance((float(c.position[0]), float(c.position[1]), floor), point)
+
+            best = min(o.candidates, key=cost)
+            if nxt[b] == len(ref) - 1 and cost(best) >= grid.distance(here, goal) - 0.1:
+                done[b] = True  # nothing gets closer to the goal: stop here
+                targets.append(None)
+                continue
+            targets.append(best.viewpoint)
+        if all(done):
+            break
+        obs = env.step(targets)
+    entries = [{"instr_id": ep.instr_id, "trajectory": [list(t) for t in traj]}
+               for ep, traj in zip(episodes, env.trajectories)]  # fmt: skip
+    return add_positions(env, entries)

@@ -1,0 +1,122 @@
+"""The continuous world behind a generated data root: house geometry per scan, rebuilt from ``world.json``.
+
+Real MP3D/Habitat scans are not available here, so the continuous environment exists for the procedural world
+only: ``samenav.world.build.rebuild_house`` regenerates a scan's house (walls, doors, stairs, viewpoints) from the
+manifest's config and seed. Coordinates of R2R-CE episodes are Habitat's (y up, -z forward, floor level); MatterSim
+(x, y, z) = Habitat (x, -z, y).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from samenav.sim.continuous.geodesic import GeodesicGrid
+from samenav.sim.continuous.space import AgentState, HouseSpace
+
+__all__ = [
+    "ContinuousWorld",
+    "continuous_available",
+    "from_habitat",
+    "to_habitat",
+]
+
+MANIFEST = "world.json"
+
+
+def continuous_available(root: str | Path) -> bool:
+    """Whether ``root`` is a generated world (its house geometry can be rebuilt), i.e. R2R-CE can be evaluated."""
+    return (Path(root) / MANIFEST).is_file()
+
+
+def from_habitat(p: Sequence[float]) -> np.ndarray:
+    """Habitat (x, y_up, z) -> MatterSim (x, y, z_up)."""
+    x, y, z = (float(v) for v in p)
+    return np.array([x, -z, y])
+
+
+def to_habitat(p: Sequence[float]) -> list[float]:
+    """MatterSim (x, y, z_up) -> Habitat (x, y_up, z)."""
+    x, y, z = (float(v) for v in p)
+    return [round(x, 4), round(z, 4), round(-y, 4)]
+
+
+class ContinuousWorld:
+    """Scan -> ``HouseSpace`` (and its ``GeodesicGrid``), built lazily and kept (a house costs well under 1 MB).
+
+    Args:
+        root: a generated world (``samenav.world.generate``).
+        graphs: optional scan -> NavGraph; each rebuilt house's viewpoint ids are checked against it, so a data root
+            whose connectivity no longer matches its manifest fails loudly instead of scoring nonsense.
+        agent_radius, grid_cell: see ``HouseSpace`` and ``GeodesicGrid``.
+    """
+
+    def __init__(
+        self,
+        root: str | Path,
+        graphs: Mapping[str, Any] | None = None,
+        *,
+        agent_radius: float = 0.1,
+        grid_cell: float = 0.1,
+    ) -> None:
+        self.root: Path | None = Path(root)
+        if not continuous_available(self.root):
+            raise FileNotFoundError(
+                f"{self.root / MANIFEST}: not found; the continuous environment needs a generated world (its house "
+                "geometry is rebuilt from the manifest), real MP3D scans would need Habitat"
+            )
+        self.graphs = graphs
+        self.agent_radius = agent_radius
+        self.grid_cell = grid_cell
+        self._spaces: dict[str, HouseSpace] = {}
+        self._grids: dict[str, GeodesicGrid] = {}
+
+    @classmethod
+    def from_spaces(cls, spaces: Sequence[HouseSpace], *, grid_cell: float = 0.1) -> ContinuousWorld:
+        """An in-memory world of ready-made house spaces (tests, hand-made geometry); nothing is rebuilt."""
+        world = cls.__new__(cls)
+        world.root, world.graphs, world.grid_cell = None, None, grid_cell
+        world.agent_radius = spaces[0].agent_radius if spaces else 0.1
+        world._spaces = {s.scan: s for s in spaces}
+        world._grids = {}
+        return world
+
+    def space(self, scan: str) -> HouseSpace:
+        space = self._spaces.get(scan)
+        if space is None:
+            if self.root is None:
+                raise KeyError(f"scan {scan!r} is not in this in-memory world ({', '.join(self._spaces)})")
+            from samenav.world.build import rebuild_house
+
+            house = rebuild_house(self.root, scan)
+            if self.graphs is not None and scan in self.graphs:
+                graph = self.graphs[scan]
+                if list(graph.viewpoints) != list(house.vp_ids):
+                    raise ValueError(
+                        f"scan {scan}: the house rebuilt from {self.root / MANIFEST} has other viewpoints than its "
+                        "connectivity file (the data root was changed after generation?)"
+                    )
+            space = self._spaces[scan] = HouseSpace(house, agent_radius=self.agent_radius)
+        return space
+
+    def grid(self, scan: str) -> GeodesicGrid:
+        grid = self._grids.get(scan)
+        if grid is None:
+            grid = self._grids[scan] = GeodesicGrid(self.space(scan), cell=self.grid_cell)
+        return grid
+
+    def floor_point(self, scan: str, habitat: Sequence[float]) -> tuple[float, float, int]:
+        """(x, y, floor) of a Habitat floor position."""
+        p = from_habitat(habitat)
+        return float(p[0]), float(p[1]), self.space(scan).floor_of_z(float(p[2]))
+
+    def start_state(self, episode: Any) -> AgentState:
+        """The agent pose an R2R-CE episode starts in (``extra['start_position']``, ``episode.heading``)."""
+        extra = episode.extra or {}
+        if "start_position" not in extra:
+            raise KeyError(f"episode {episode.instr_id}: no 'start_position' in extra (not an R2R-CE episode?)")
+        x, y, floor = self.floor_point(episode.scan, extra["start_position"])
+        return AgentState(x, y, floor, float(episode.heading) % (2 * np.pi))
