@@ -7,7 +7,7 @@ panorama tokens, N graph-map nodes including the [stop] node at index 0, H hidde
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from torch import Tensor
 
@@ -26,6 +26,8 @@ class TextState:
     embeds: Tensor  # (B, T, H)
     mask: Tensor  # (B, T) bool
     task_ids: Tensor  # (B,) long
+    # per cross-modal layer, its text keys / values (dense W_k, W_v): computed at the first step, reused after
+    cache: dict = field(default_factory=dict, repr=False, compare=False)
 
     @property
     def cls(self) -> Tensor:

@@ -62,13 +62,24 @@ class MultiHeadAttention(nn.Module):
         b, n, h = x.shape
         return x.view(b, n, self.num_heads, h // self.num_heads).transpose(1, 2)
 
-    def forward(self, x: Tensor, context: Tensor, attn_mask: Tensor, route: RoutingInfo | None = None) -> Tensor:
+    def forward(self, x: Tensor, context: Tensor, attn_mask: Tensor, route: RoutingInfo | None = None,
+                cache: dict | None = None) -> Tensor:
         q = self._heads(project(self.query, x, route))
-        k = self._heads(project(self.key, context, route))
-        v = self._heads(project(self.value, context, route))
+        k, v = self._context(context, route, cache)
         dropout = self.attn_dropout if self.training else 0.0
         y = F.scaled_dot_product_attention(q, k, v, attn_mask=attn_mask, dropout_p=dropout)
         return self.out(y.transpose(1, 2).reshape(x.shape))
+
+    def _context(self, context: Tensor, route: RoutingInfo | None, cache: dict | None) -> tuple[Tensor, Tensor]:
+        """K and V heads of ``context``. With a ``cache`` (``TextState.cache``) and dense ``W_k`` / ``W_v`` they are
+        computed once per episode, not at every navigation step: the text does not change during an episode."""
+        if cache is None or isinstance(self.key, MoELinear) or isinstance(self.value, MoELinear):
+            return self._heads(project(self.key, context, route)), self._heads(project(self.value, context, route))
+        slot = (id(self), torch.is_grad_enabled())
+        hit = cache.get(slot)
+        if hit is None or hit[0] is not context:
+            hit = cache[slot] = (context, self._heads(self.key(context)), self._heads(self.value(context)))
+        return hit[1], hit[2]
 
 
 class AttentionBlock(nn.Module):
@@ -80,8 +91,9 @@ class AttentionBlock(nn.Module):
         self.dropout = nn.Dropout(dropout)
         self.norm = nn.LayerNorm(hidden_size, eps=eps)
 
-    def forward(self, x: Tensor, context: Tensor, attn_mask: Tensor, route: RoutingInfo | None = None) -> Tensor:
-        return self.norm(x + self.dropout(self.attn(x, context, attn_mask, route)))
+    def forward(self, x: Tensor, context: Tensor, attn_mask: Tensor, route: RoutingInfo | None = None,
+                cache: dict | None = None) -> Tensor:
+        return self.norm(x + self.dropout(self.attn(x, context, attn_mask, route, cache)))
 
 
 class FeedForward(nn.Module):
@@ -172,8 +184,10 @@ class CrossModalLayer(nn.Module):
         text_mask: Tensor,
         self_attn_mask: Tensor | None = None,
         route: RoutingInfo | None = None,
+        text_cache: dict | None = None,
     ) -> tuple[Tensor, RoutingInfo | None]:
-        """``x`` (B, L, H) visual tokens; ``self_attn_mask`` overrides the plain key mask (graph-aware bias).
+        """``x`` (B, L, H) visual tokens; ``self_attn_mask`` overrides the plain key mask (graph-aware bias);
+        ``text_cache`` (``TextState.cache``) keeps the text keys / values of dense ``W_k`` / ``W_v`` across steps.
 
         Returns the new visual tokens and, for token routing, this layer's decision.
         """
@@ -181,7 +195,7 @@ class CrossModalLayer(nn.Module):
             route = self.router(x, mask)
         elif self.router is not None and self.position == "kv":
             route = self.router(text, text_mask)
-        x = self.cross_attn(x, text, key_mask(text_mask), route)
+        x = self.cross_attn(x, text, key_mask(text_mask), route, text_cache)
         x = self.self_attn(x, x, key_mask(mask) if self_attn_mask is None else self_attn_mask)
         if self.router is not None and self.position == "ffn":
             route = self.router(x, mask)

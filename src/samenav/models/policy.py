@@ -111,7 +111,7 @@ class CrossModalBranch(nn.Module):
             route = self.router(self.routing_feature(text, x, mask))  # one decision per sample for this step
             routing[self.name] = route
         for i, layer in enumerate(self.layers):
-            x, token_route = layer(x, mask, text.embeds, text.mask, self_attn_mask, route)
+            x, token_route = layer(x, mask, text.embeds, text.mask, self_attn_mask, route, text.cache)
             if token_route is not None:
                 routing[f"{self.name}.{i}"] = _flatten_rows(token_route)
         return x, routing
