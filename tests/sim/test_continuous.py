@@ -324,3 +324,17 @@ def test_discrete_policy_runs_zero_shot(ce) -> None:
     assert metrics["num_episodes"] == len(eps) and metrics["missing"] == 0
     assert all(0.0 <= metrics[k] <= 100.0 for k in ("sr", "osr", "spl", "ndtw"))
     assert all(n <= env.max_low_level_steps for n in env.low_level_steps)
+
+
+def test_bad_input_is_named(ce, tmp_path: Path) -> None:
+    _, _, world, views = ce
+    with pytest.raises(FileNotFoundError, match=r"world\.json.*generated world"):
+        ContinuousWorld(tmp_path)
+    ep = ce_episodes(ce)[0]
+    with pytest.raises(KeyError, match="start_position"):
+        world.start_state(Episode(task="r2r_ce", instr_id="x", scan=ep.scan, start_vp="", heading=0.0,
+                                  instruction="", instr_encoding=(101, 102)))  # fmt: skip
+    with pytest.raises(ValueError, match="num_views"):
+        ContinuousNavEnv(world, views, num_views=24)
+    with pytest.raises(KeyError, match="in-memory world"):
+        ContinuousWorld.from_spaces([box_space()]).space(ep.scan)
