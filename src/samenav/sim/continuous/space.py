@@ -241,6 +241,8 @@ class HouseSpace:
             return start + displacement, False
         # only walls the move could touch
         near = self.clearance_walls(floor, start, length + self.agent_radius + SUB_STEP)
+        if self._clear_segment(near, start, start + displacement):  # the common case: nothing within reach
+            return start + displacement, False
         n = max(1, math.ceil(length / SUB_STEP))
         step = displacement / n
         pos = np.array(start, dtype=np.float64)
@@ -266,6 +268,16 @@ class HouseSpace:
         walls = self.walls[floor]
         d = segment_distances(center[None], walls)[0]
         return walls[d <= radius]
+
+    def _clear_segment(self, walls: np.ndarray, a: np.ndarray, b: np.ndarray) -> bool:
+        """Whether the whole move a -> b keeps the agent radius from every wall (segment-segment distance)."""
+        if len(walls) == 0:
+            return True
+        if segments_cross(a[None], b[None], walls).any():
+            return False
+        ends = segment_distances(np.stack([a, b]), walls).min()
+        corners = segment_distances(walls.reshape(-1, 2), np.concatenate([a, b])[None]).min()
+        return bool(min(ends, corners) >= self.agent_radius)
 
     def _free_move(self, walls: np.ndarray, a: np.ndarray, b: np.ndarray) -> bool:
         if len(walls) == 0:
