@@ -81,3 +81,5 @@ def test_profiles_pick_world_model_and_schedule_together(train_cfg, tmp_path):
     assert dict(cfg.data.train_tasks) == {"scalevln": 10, "r2r": 1, "rxr_en": 1, "cvdn": 1, "reverie": 1, "soon": 1,
                                           "objnav": 2}  # fmt: skip
     assert (cfg.algo.teacher_weight, cfg.algo.sample_weight, cfg.moe.balance_coef) == (0.2, 1.0, 0.8)
+    ablation = compose_config("train", ["data=r2r_reverie_objnav"], tmp_path).data.train_tasks
+    assert {t for t, r in ablation.items() if r > 0} == {"r2r", "reverie", "objnav"}
