@@ -2,7 +2,8 @@
 
 One navigation step = ``encode_panorama`` (36 views + 8 objects) + ``navigate`` (global branch over a 12-node
 map, local branch over [stop] + the panorama, fusion, object grounding), then backward of the summed scores and
-the balance loss. The instruction (40 tokens) is encoded once beforehand, as the agent does per episode.
+the balance loss. The instruction (40 tokens) is encoded once beforehand, as the agent does per episode; its
+keys / values are projected inside the step (the first step of an episode: no ``TextState.cache`` hit).
 Inputs come from ``samenav.models.synthetic`` (contract-valid, random). Best of ``--repeats`` after warm-up,
 CPU, one torch thread by default (``--threads``); variants are timed in interleaved rounds; the ratio uses process
 CPU time (robust on a shared machine), wall time is recorded too.
@@ -21,6 +22,7 @@ import json
 import platform
 import time
 from collections.abc import Callable
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -59,7 +61,9 @@ def make_step(model: str, moe: MoEConfig | None) -> Callable[[], None]:
     def one_step() -> None:
         pano = policy.encode_panorama(pano_in)
         nav.local_embeds = torch.cat([pano.embeds.new_zeros(BATCH, 1, pano.embeds.shape[-1]), pano.embeds], dim=1)
-        out = policy.navigate(text, pano, nav)
+        # a fresh TextState: the text keys / values are projected inside the step (TextState.cache is per episode
+        # and its graph is freed by this step's backward)
+        out = policy.navigate(replace(text, cache={}), pano, nav)
         loss = out.fused_logits.where(out.fused_logits.isfinite(), 0.0).sum() + out.balance_loss
         if out.obj_logits is not None:
             loss = loss + out.obj_logits.where(out.obj_logits.isfinite(), 0.0).sum()
