@@ -8,6 +8,7 @@ manifest's config and seed. Coordinates of R2R-CE episodes are Habitat's (y up, 
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -45,7 +46,9 @@ def to_habitat(p: Sequence[float]) -> list[float]:
 
 
 class ContinuousWorld:
-    """Scan -> ``HouseSpace`` (and its ``GeodesicGrid``), built lazily and kept (a house costs well under 1 MB).
+    """Scan -> ``HouseSpace`` (and its ``GeodesicGrid``), built lazily, kept in bounded LRU caches (a house with its
+    rasters costs a few MB, a grid with its cached distance fields up to ~20 MB; annotation files list episodes house
+    by house, so a few houses at a time suffice).
 
     Args:
         root: a generated world (``samenav.world.generate``).
@@ -53,6 +56,9 @@ class ContinuousWorld:
             whose connectivity no longer matches its manifest fails loudly instead of scoring nonsense.
         agent_radius, grid_cell: see ``HouseSpace`` and ``GeodesicGrid``.
     """
+
+    MAX_SPACES = 16
+    MAX_GRIDS = 6
 
     def __init__(
         self,
@@ -71,8 +77,8 @@ class ContinuousWorld:
         self.graphs = graphs
         self.agent_radius = agent_radius
         self.grid_cell = grid_cell
-        self._spaces: dict[str, HouseSpace] = {}
-        self._grids: dict[str, GeodesicGrid] = {}
+        self._spaces: OrderedDict[str, HouseSpace] = OrderedDict()
+        self._grids: OrderedDict[str, GeodesicGrid] = OrderedDict()
 
     @classmethod
     def from_spaces(cls, spaces: Sequence[HouseSpace], *, grid_cell: float = 0.1) -> ContinuousWorld:
@@ -80,13 +86,15 @@ class ContinuousWorld:
         world = cls.__new__(cls)
         world.root, world.graphs, world.grid_cell = None, None, grid_cell
         world.agent_radius = spaces[0].agent_radius if spaces else 0.1
-        world._spaces = {s.scan: s for s in spaces}
-        world._grids = {}
+        world._spaces = OrderedDict((s.scan, s) for s in spaces)
+        world._grids = OrderedDict()
         return world
 
     def space(self, scan: str) -> HouseSpace:
         space = self._spaces.get(scan)
-        if space is None:
+        if space is not None:
+            self._spaces.move_to_end(scan)
+        else:
             if self.root is None:
                 raise KeyError(f"scan {scan!r} is not in this in-memory world ({', '.join(self._spaces)})")
             from samenav.world.build import rebuild_house
@@ -100,12 +108,18 @@ class ContinuousWorld:
                         "connectivity file (the data root was changed after generation?)"
                     )
             space = self._spaces[scan] = HouseSpace(house, agent_radius=self.agent_radius)
+            if len(self._spaces) > self.MAX_SPACES and self.root is not None:  # in-memory worlds keep theirs
+                self._spaces.popitem(last=False)
         return space
 
     def grid(self, scan: str) -> GeodesicGrid:
         grid = self._grids.get(scan)
-        if grid is None:
-            grid = self._grids[scan] = GeodesicGrid(self.space(scan), cell=self.grid_cell)
+        if grid is not None:
+            self._grids.move_to_end(scan)
+        else:
+            grid = self._grids[scan] = GeodesicGrid(self.space(scan), cell=self.grid_cell, cache_size=32)
+            if len(self._grids) > self.MAX_GRIDS:
+                self._grids.popitem(last=False)
         return grid
 
     def floor_point(self, scan: str, habitat: Sequence[float]) -> tuple[float, float, int]:
