@@ -338,3 +338,21 @@ def test_bad_input_is_named(ce, tmp_path: Path) -> None:
         ContinuousNavEnv(world, views, num_views=24)
     with pytest.raises(KeyError, match="in-memory world"):
         ContinuousWorld.from_spaces([box_space()]).space(ep.scan)
+
+
+def test_graph_episodes_run_in_continuous_space(ce) -> None:
+    """ObjectNav (a graph task) zero-shot in continuous space: start under the start viewpoint, any goal counts."""
+    layout, graphs, world, views = ce
+    eps = read_episodes("objnav", "val_unseen", layout, graphs=graphs)[:3]
+    env = ContinuousNavEnv(world, views)
+    obs = env.reset(eps)
+    for ep, o in zip(eps, obs):
+        x, y, _ = world.viewpoint_point(ep.scan, ep.start_vp)
+        assert (o.position[0], o.position[1]) == pytest.approx((x, y))
+    entries = follow_reference(env, eps, max_steps=30)
+    metrics = evaluate_continuous(eps, entries, world)
+    assert metrics["num_episodes"] == 3 and metrics["osr"] >= metrics["sr"] > 0.0
+    ep = eps[0]
+    goal = world.goal_points(ep)[-1]
+    at_goal = score_path(world, ep, [to_habitat((goal[0], goal[1], world.space(ep.scan).floor_z[goal[2]]))])
+    assert at_goal["ne"] == pytest.approx(0.0, abs=0.15) and at_goal["sr"] == 1.0  # any goal viewpoint counts

@@ -25,7 +25,7 @@ import numpy as np
 from samenav.data.episode import Episode
 from samenav.metrics import navigation as nav
 from samenav.metrics.evaluate import SubmissionError
-from samenav.sim.continuous.world import ContinuousWorld
+from samenav.sim.continuous.world import ContinuousWorld, to_habitat
 
 __all__ = ["CONTINUOUS_METRIC_KEYS", "REFERENCE_STEP", "dtw_costs", "evaluate_continuous", "score_path"]
 
@@ -89,25 +89,26 @@ def dtw_costs(
 def score_path(
     world: ContinuousWorld, ep: Episode, positions: Sequence[Sequence[float]], threshold: float = nav.ERROR_MARGIN
 ) -> dict[str, float]:
-    """Per-episode scores (rates 0/1) of a low-level path given in Habitat floor coordinates."""
-    extra = ep.extra or {}
-    goals = extra.get("goals") or ()
-    ref = list(extra.get("reference_path") or ())
-    if not goals or not ref:
-        raise ValueError(f"episode {ep.instr_id}: R2R-CE scoring needs 'goals' and 'reference_path' (a test split?)")
+    """Per-episode scores (rates 0/1) of a low-level path given in Habitat floor coordinates.
+
+    Goals and reference come from R2R-CE's ``extra`` (``goals``, ``reference_path``), else from the episode's goal
+    viewpoints and reference path (graph episodes run in continuous space; the nearest goal counts).
+    """
     grid = world.grid(ep.scan)
     space = grid.space
+    goals = world.goal_points(ep)
+    ref = world.reference_points(ep)
     xy, floors = _points(world, ep.scan, positions)
-    gx, gy, gf = world.floor_point(ep.scan, goals[0]["position"])
-    sx, sy, sf = world.floor_point(ep.scan, extra["start_position"])
-    to_goal = grid.distances_to(xy, floors, np.array([gx, gy]), gf)
+    to_goal = np.min([grid.distances_to(xy, floors, np.array(g[:2]), g[2]) for g in goals], axis=0)
     z = np.asarray(space.floor_z)[floors]
     steps = np.sqrt((np.diff(xy, axis=0) ** 2).sum(1) + np.diff(z) ** 2)
     tl = float(steps.sum())
     ne = float(to_goal[-1])
     sr = ne < threshold
-    shortest = grid.distance((sx, sy, sf), (gx, gy, gf))
-    rxy, rfl = _points(world, ep.scan, ref)
+    start = world.start_state(ep)
+    shortest = min(grid.distance((start.x, start.y, start.floor), g) for g in goals)
+    rxy = np.array([p[:2] for p in ref], dtype=np.float64).reshape(-1, 2)
+    rfl = np.array([p[2] for p in ref], dtype=np.int64)
     cost = dtw_costs(world, ep.scan, xy, floors, rxy, rfl)  # (P, R_dense)
     p, r = cost.shape
     full = np.zeros((p + r, p + r))
@@ -149,18 +150,20 @@ def _parse(predictions: Iterable[Any], episodes: Sequence[Episode]) -> dict[str,
 
 
 def evaluate_continuous(
-    episodes: Sequence[Episode], predictions: Iterable[Any], world: ContinuousWorld
+    episodes: Sequence[Episode], predictions: Iterable[Any], world: ContinuousWorld, threshold: float = nav.ERROR_MARGIN
 ) -> dict[str, float]:
-    """Means over episodes (rates in percent) plus ``num_episodes`` and ``missing``; keys as the scoring command."""
+    """Means over episodes (rates in percent) plus ``num_episodes`` and ``missing``; keys as the scoring command.
+    ``threshold``: the success distance (3.0 m, R2R-CE)."""
     preds = _parse(predictions, episodes)
     rows = []
     for ep in episodes:
         pos = preds.get(ep.instr_id)
         if pos is None:
-            scores = score_path(world, ep, [ep.extra["start_position"]])
+            start = world.start_state(ep)
+            scores = score_path(world, ep, [to_habitat(world.space(ep.scan).position(start, camera=False))], threshold)
             scores = {k: (0.0 if k in _RATES else v) for k, v in scores.items()}
         else:
-            scores = score_path(world, ep, pos)
+            scores = score_path(world, ep, pos, threshold)
         rows.append(scores)
     out: dict[str, float] = {}
     for key in CONTINUOUS_METRIC_KEYS:

@@ -30,7 +30,7 @@ def follow_reference(
     """
     world = env.world
     obs = env.reset(episodes)
-    refs = [[world.floor_point(ep.scan, p) for p in ep.extra["reference_path"]] for ep in episodes]
+    refs = [world.reference_points(ep) for ep in episodes]
     nxt = [min(1, len(r) - 1) for r in refs]
     done = [False] * len(episodes)
     for _ in range(max_steps):

@@ -127,10 +127,41 @@ class ContinuousWorld:
         p = from_habitat(habitat)
         return float(p[0]), float(p[1]), self.space(scan).floor_of_z(float(p[2]))
 
+    def viewpoint_point(self, scan: str, vp: str) -> tuple[float, float, int]:
+        """(x, y, floor) under a viewpoint (stair-flight viewpoints count on the lower floor)."""
+        space = self.space(scan)
+        try:
+            v = space.vp_ids.index(vp)
+        except ValueError:
+            raise KeyError(f"viewpoint {vp!r} is not in scan {scan}") from None
+        return float(space.vp_xy[v, 0]), float(space.vp_xy[v, 1]), int(space.vp_floor[v])
+
     def start_state(self, episode: Any) -> AgentState:
-        """The agent pose an R2R-CE episode starts in (``extra['start_position']``, ``episode.heading``)."""
+        """The pose an episode starts in: R2R-CE's ``extra['start_position']``, else (graph episodes, e.g. ObjectNav
+        run in continuous space) under its start viewpoint; heading ``episode.heading``."""
         extra = episode.extra or {}
-        if "start_position" not in extra:
-            raise KeyError(f"episode {episode.instr_id}: no 'start_position' in extra (not an R2R-CE episode?)")
-        x, y, floor = self.floor_point(episode.scan, extra["start_position"])
+        if "start_position" in extra:
+            x, y, floor = self.floor_point(episode.scan, extra["start_position"])
+        elif episode.start_vp:
+            x, y, floor = self.viewpoint_point(episode.scan, episode.start_vp)
+        else:
+            raise KeyError(f"episode {episode.instr_id}: no 'start_position' in extra and no start viewpoint")
         return AgentState(x, y, floor, float(episode.heading) % (2 * np.pi))
+
+    def goal_points(self, episode: Any) -> list[tuple[float, float, int]]:
+        """R2R-CE ``extra['goals']`` positions, else the goal viewpoints (any of them counts, as ObjectNav's)."""
+        goals = (episode.extra or {}).get("goals") or ()
+        if goals:
+            return [self.floor_point(episode.scan, g["position"]) for g in goals]
+        if episode.goal_vps:
+            return [self.viewpoint_point(episode.scan, vp) for vp in episode.goal_vps]
+        raise ValueError(f"episode {episode.instr_id}: no goals to score against (a test split?)")
+
+    def reference_points(self, episode: Any) -> list[tuple[float, float, int]]:
+        """R2R-CE ``extra['reference_path']``, else the points under the reference path's viewpoints."""
+        ref = (episode.extra or {}).get("reference_path") or ()
+        if ref:
+            return [self.floor_point(episode.scan, p) for p in ref]
+        if episode.path:
+            return [self.viewpoint_point(episode.scan, vp) for vp in episode.path]
+        raise ValueError(f"episode {episode.instr_id}: no reference path to score against (a test split?)")
