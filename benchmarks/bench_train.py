@@ -168,7 +168,7 @@ def measure_step(name: str, moe: dict[str, Any] | None, repeats: int, gflops: fl
     flops = count_flops(lambda: reference_step(policy, env, episodes)[0])
     bound = flops / (gflops * 1e9)
     return {"config": config, "overrides": overrides, "moe": moe, "seconds": round(seconds, 4),
-            "gflop": round(flops / 1e9, 2), "flop_bound_s": round(bound, 4),
+            "gflop": round(flops / 1e9, 2), "matmul_gflops": gflops, "flop_bound_s": round(bound, 4),
             "ratio_to_bound": round(seconds / bound, 3),
             "achieved_gflops": round(flops / seconds / 1e9, 1), **shares(seconds, parts)}  # fmt: skip
 
@@ -228,6 +228,9 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     parser.add_argument("--world", type=Path, default=None, help="an existing tiny world root (else generated)")
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--skip-paper", action="store_true", help="leave out the paper-size model (slow on CPU)")
+    parser.add_argument("--sizes", nargs="*", default=list(SIZES), choices=SIZES, help="models of the it/s table")
+    parser.add_argument("--steps", nargs="*", default=list(STEP_MODELS), choices=list(STEP_MODELS),
+                        help="models of the reference-step table")
     parser.add_argument("--moe", default="multi/query", help="routing/position of the SAME MoE, or 'none' (dense)")
     args = parser.parse_args(argv)
     routing, _, position = args.moe.partition("/")
@@ -238,7 +241,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
                                "nav_steps": STEPS, "goals": {"duet_256_s": 0.5, "paper_ratio_to_bound": 1.25},
                                "duet_public_s": {"duet_256": 1.46, "paper": 13.8}, "step": {}, "sizes": {}}  # fmt: skip
     results["matmul_gflops"] = round(matmul_gflops(), 1)
-    for name in STEP_MODELS:
+    for name in args.steps:
         if name == "paper" and args.skip_paper:
             continue
         for variant, m in (("dense", None), ("same", moe)):
@@ -251,18 +254,27 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
             from samenav.world import generate
 
             root = generate("tiny", Path(tmp) / "world", seed=0)
-        for size in SIZES:
+        for size in args.sizes:
             if size == "paper" and args.skip_paper:
                 continue
             results["sizes"][size] = r = measure_training(size, Path(root), moe, max(1, args.repeats - 1))
             print(f"{size}: {r['train']['iterations_per_s']} it/s (agent {r['train']['agent_share']:.0%}), "
                   f"eval {r['eval']['episodes_per_s']} episodes/s (agent {r['eval']['agent_share']:.0%})", flush=True)
     results["matmul_gflops_after"] = round(matmul_gflops(), 1)  # contention check: both should agree
+    write(results)
+    return results
+
+
+def write(results: dict[str, Any]) -> None:
+    """Atomically update ``results/train.json``: rows not measured this time keep their earlier values."""
+    if RESULTS.exists():
+        old = json.loads(RESULTS.read_text())
+        for table in ("step", "sizes"):
+            results[table] = {**old.get(table, {}), **results[table]}
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
     tmp_path = RESULTS.with_suffix(".json.tmp")
     tmp_path.write_text(json.dumps(results, indent=2) + "\n")
     tmp_path.replace(RESULTS)
-    return results
 
 
 if __name__ == "__main__":

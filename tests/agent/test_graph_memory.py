@@ -130,3 +130,35 @@ def test_text_inputs_padding(toy_episode):
     assert txt.ids.tolist() == [[101, 2175, 102, 0], [101, 7, 8, 102]]
     assert txt.mask.sum(1).tolist() == [3, 4]
     assert txt.task_ids.tolist() == [0, 4]
+
+
+def test_map_distances_are_shortest_paths_over_the_observed_edges(tiny_world):
+    """Random multi-hop walks on the tiny world: the incremental distances equal Floyd-Warshall over the edges the
+    agent has observed (every visited node to each of its neighbours), for every element after every step."""
+    from samenav.data.layout import DataLayout
+    from samenav.data.readers import read_episodes
+    from samenav.sim.env import NavBatchEnv
+    from samenav.sim.graph import Connectivity, all_pairs_shortest_paths
+
+    layout = DataLayout(tiny_world)
+    graphs = Connectivity.load(layout.connectivity)
+    episodes = read_episodes("r2r", "train", layout, graphs=graphs)[::9][:6]
+    views = {(e.scan, vp): np.zeros((36, 2), dtype=np.float32) for e in episodes for vp in graphs[e.scan].viewpoints}
+    env = NavBatchEnv(graphs, views)
+    obs = env.reset(episodes)
+    memory = GraphMemory([graphs[e.scan] for e in episodes])
+    rng = np.random.default_rng(0)
+    for _ in range(8):
+        memory.update(batch_observations(obs), fake_pano(len(episodes), 0))
+        for b, ep in enumerate(episodes):
+            g, n = graphs[ep.scan], int(memory.num_nodes[b])
+            idx = memory.scan_index[b, :n]
+            visited = memory.visited[b, :n]
+            observed = g.adjacency[np.ix_(idx, idx)] & (visited[:, None] | visited[None, :])
+            weights = np.where(observed, g.weights[np.ix_(idx, idx)], np.inf)
+            expected, _ = all_pairs_shortest_paths(weights)
+            np.testing.assert_allclose(memory.dist[b, :n, :n], expected, rtol=1e-9, atol=1e-9)
+        frontier = memory.frontier()
+        targets = [memory.node_vps[b][rng.choice(np.flatnonzero(f))] if f.any() else None
+                   for b, f in enumerate(frontier)]  # fmt: skip
+        obs = env.step(targets)

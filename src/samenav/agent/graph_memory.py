@@ -140,23 +140,32 @@ class GraphMemory:
             self.hops[b, slot, :slot] = self.hops[b, :slot, slot] = self._hops_cache[b][g, others]
         return slot
 
-    def _relax(self, b: int, k: int, neighbours: np.ndarray) -> None:
-        """Exact incremental all-pairs shortest paths after node k's observed edges are added to the map."""
-        n = int(self.num_nodes[b])
-        dist, hops = self.dist[b, :n, :n], self.hops[b, :n, :n]
-        weights = np.linalg.norm(self.positions[b, neighbours] - self.positions[b, k], axis=1)
-        via = dist[:, neighbours] + weights[None, :]  # (n, C): x -> neighbour c -> k
-        best = via.argmin(1)
-        rows = np.arange(n)
-        dk, hk = dist[:, k].copy(), hops[:, k].copy()
-        shorter = via[rows, best] < dk
-        dk[shorter] = via[rows, best][shorter]
-        hk[shorter] = hops[:, neighbours][rows, best][shorter] + 1
-        dk[k], hk[k] = 0.0, 0
-        through = dk[:, None] + dk[None, :]
+    def _relax(self, elems: list[int], nodes: list[int], neighbours: list[list[int]]) -> None:
+        """Exact incremental all-pairs shortest paths after each node ``nodes[i]``'s observed edges (to the slots
+        ``neighbours[i]``) join element ``elems[i]``'s map; one set of array ops for the whole batch."""
+        bs, ks = np.asarray(elems), np.asarray(nodes)
+        e, m = len(bs), int(self.num_nodes[bs].max())
+        width = max(len(n) for n in neighbours)
+        nbr = np.zeros((e, width), dtype=np.int64)
+        real = np.arange(width)[None, :] < np.array([len(n) for n in neighbours])[:, None]
+        nbr[real] = np.concatenate(neighbours)
+        rows = np.arange(e)
+        dist, hops = self.dist[bs, :m, :m], self.hops[bs, :m, :m]  # (E, m, m) copies
+        pos = self.positions[bs]
+        weights = np.where(real, np.linalg.norm(pos[rows[:, None], nbr] - pos[rows, ks][:, None, :], axis=-1), np.inf)
+        cols = np.broadcast_to(nbr[:, None, :], (e, m, width))
+        via = np.take_along_axis(dist, cols, 2) + weights[:, None, :]  # (E, m, C): x -> neighbour c -> k
+        best = via.argmin(2)[..., None]
+        via_best = np.take_along_axis(via, best, 2)[..., 0]
+        hops_best = np.take_along_axis(np.take_along_axis(hops, cols, 2), best, 2)[..., 0] + 1
+        dk, hk = dist[rows, :, ks], hops[rows, :, ks]  # (E, m): current d(x, k)
+        shorter = via_best < dk
+        dk, hk = np.where(shorter, via_best, dk), np.where(shorter, hops_best, hk)
+        dk[rows, ks], hk[rows, ks] = 0.0, 0
+        through = dk[:, :, None] + dk[:, None, :]
         better = through < dist - 1e-9
-        dist[better] = through[better]
-        hops[better] = (hk[:, None] + hk[None, :])[better]
+        self.dist[bs, :m, :m] = np.where(better, through, dist)
+        self.hops[bs, :m, :m] = np.where(better, hk[:, :, None] + hk[:, None, :], hops)
 
     # -- per-step update -----------------------------------------------------------------------------------
     def update(self, obs: ObservationBatch, pano: PanoramaState, active: np.ndarray | None = None) -> None:
@@ -170,6 +179,7 @@ class GraphMemory:
         active = np.ones(b_size, dtype=bool) if active is None else np.asarray(active, dtype=bool)
         offsets = np.concatenate([[0], np.cumsum(np.bincount(obs.cand_batch, minlength=b_size))])
         visit_b, visit_k, acc_c, acc_b, acc_s = [], [], [], [], []
+        relax_b, relax_k, relax_n = [], [], []
         for b in np.flatnonzero(active).tolist():
             k = self._add(b, obs.viewpoints[b], obs.positions[b])
             first_visit = not self.visited[b, k]
@@ -186,7 +196,11 @@ class GraphMemory:
                     acc_b.append(b)
                     acc_s.append(s)
             if first_visit and slots and self._hops_cache is None:
-                self._relax(b, k, np.asarray(slots, dtype=np.int64))
+                relax_b.append(b)
+                relax_k.append(k)
+                relax_n.append(slots)
+        if relax_b:
+            self._relax(relax_b, relax_k, relax_n)
         if not visit_b:
             return
         self._update_embeds(obs, pano, visit_b, visit_k, acc_c, acc_b, acc_s)
