@@ -8,9 +8,10 @@ data:
   batch_size: 8
   val_batch_size: 32
   val_max_episodes: 48
+  val_splits: [val_unseen]   # the selection score reads val_unseen only; the final evaluation covers every split
 trainer:
   max_steps: 100000
-  max_time: "00:00:27:00"
+  max_time: "00:00:25:00"    # training wall time; validation at the end and the final evaluation follow
   val_check_interval: 250
   log_every_n_steps: 10
 callbacks:
