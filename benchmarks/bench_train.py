@@ -232,7 +232,10 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     parser.add_argument("--steps", nargs="*", default=list(STEP_MODELS), choices=list(STEP_MODELS),
                         help="models of the reference-step table")
     parser.add_argument("--moe", default="multi/query", help="routing/position of the SAME MoE, or 'none' (dense)")
+    parser.add_argument("--threads", type=int, default=None, help="torch threads (default: torch's own choice)")
     args = parser.parse_args(argv)
+    if args.threads:
+        torch.set_num_threads(args.threads)
     routing, _, position = args.moe.partition("/")
     moe = None if routing == "none" else {"routing": routing, "position": position or "query"}
 

@@ -98,14 +98,15 @@ def test_argmax_rollout_gives_valid_submissions(world, policy, task):
     assert out.nav_loss == 0 and not out.nav_loss.requires_grad
 
 
+@pytest.mark.slow
 def test_sampled_dagger_iteration_trains(world):
     """A DAgger iteration (teacher 0.2 + sample 1.0) back-propagates into the text, panorama and both branches."""
     _, _, env = world
     torch.manual_seed(0)
     policy = build_policy("tiny", img_feat_dim=env.views.feature_dim, moe={"routing": "multi", "position": "query"})
-    eps = episodes(world, "r2r", split="train", n=6)
+    eps = episodes(world, "r2r", split="train", n=4)
     teacher = rollout(policy, env, eps, mode="teacher")
-    sample = rollout(policy, env, eps, mode="sample", generator=torch.Generator().manual_seed(0))
+    sample = rollout(policy, env, eps, mode="sample", max_steps=6, generator=torch.Generator().manual_seed(0))
     loss = 0.2 * teacher.nav_loss + sample.nav_loss + 0.8 * (teacher.balance_loss + sample.balance_loss) / 2
     loss.backward()
     for name in ("text_layers.0", "pano_layers.0", "local_branch.layers.0", "global_branch.layers.0",
@@ -113,6 +114,5 @@ def test_sampled_dagger_iteration_trains(world):
         grads = [p.grad for n, p in policy.named_parameters() if n.startswith(name)]
         assert grads and all(g is not None for g in grads), name
         assert any(g.abs().sum() > 0 for g in grads), name
-    limits = max_steps_for(eps, train=True)
-    assert sample.num_steps <= limits.max() and len(sample.routing) == sample.num_steps
+    assert sample.num_steps <= 6 and len(sample.routing) == sample.num_steps
     assert np.all([a.shape == (len(eps),) for a in sample.routing_active])

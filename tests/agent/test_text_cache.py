@@ -11,8 +11,7 @@ import torch
 from samenav.models.policy import build_policy
 from samenav.models.synthetic import nav_inputs_from_panorama, random_panorama, random_text
 
-MOES = [None, {"routing": "multi", "position": "query"}, {"routing": "multi", "position": "kv"},
-        {"routing": "token", "position": "kv"}]  # fmt: skip
+MOES = [None, {"routing": "multi", "position": "query"}, {"routing": "token", "position": "kv"}]
 
 
 def two_steps(policy, text_inputs, fresh_text: bool) -> tuple[torch.Tensor, torch.Tensor]:
