@@ -28,7 +28,7 @@ class ScoreError(Exception):
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(prog="python -m samenav.score", description=__doc__.splitlines()[0])
     parser.add_argument("--data-dir", type=Path, default=Path("."), help="data root laid out like DUET's datasets/")
-    parser.add_argument("--task", required=True, choices=list(METRIC_KEYS))
+    parser.add_argument("--task", required=True, choices=[*METRIC_KEYS, "r2r_ce"])
     parser.add_argument("--split", required=True, help="e.g. val_seen, val_unseen (the annotation file's split)")
     parser.add_argument("--preds", required=True, type=Path, help="submission JSON: [{instr_id, trajectory}, ...]")
     parser.add_argument("--annotations", type=Path, help="annotation file (ObjectNav: folder) instead of the layout's")
@@ -68,6 +68,10 @@ def score(args: argparse.Namespace) -> dict[str, float]:
     episodes = read_episodes(args.task, args.split, layout, annotations=annotations, bboxes=args.bboxes, graphs=graphs)
     preds = load_predictions(args.preds)
     try:
+        if args.task == "r2r_ce":  # low-level paths in the continuous world (a generated data root)
+            from samenav.sim.continuous import ContinuousWorld, evaluate_continuous
+
+            return evaluate_continuous(episodes, preds, ContinuousWorld(args.data_dir, graphs))
         return evaluate(
             args.task, episodes, preds, graphs, spl_length=args.spl_length, soon_wrap_heading=not args.soon_raw_polygon
         )

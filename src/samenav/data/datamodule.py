@@ -48,6 +48,17 @@ class NavResources:
         self._views: Any = None
         self._objects: dict[str, Any] = {}
         self._env: Any = None
+        self._continuous: Any = None
+        self._ce_env: Any = None
+
+    @property
+    def continuous_world(self) -> Any:
+        """House geometry of the continuous tasks (R2R-CE), rebuilt from a generated world's ``world.json``."""
+        if self._continuous is None:
+            from samenav.sim.continuous import ContinuousWorld
+
+            self._continuous = ContinuousWorld(self.layout.root, self.graphs)
+        return self._continuous
 
     @property
     def graphs(self) -> Any:
@@ -77,7 +88,15 @@ class NavResources:
         return self._objects
 
     def env(self, task: str | None = None) -> Any:
-        """The ``NavBatchEnv`` (one for all tasks: it picks the object store by episode task)."""
+        """The ``NavBatchEnv`` (one for all tasks: it picks the object store by episode task); R2R-CE gets the
+        continuous ``ContinuousNavEnv`` (waypoint predictor + controller)."""
+        if task in EVAL_ONLY_TASKS:
+            if self._ce_env is None:
+                from samenav.sim.continuous import ContinuousNavEnv
+
+                self._ce_env = ContinuousNavEnv(self.continuous_world, self.views,
+                                                angle_feat_size=self.angle_feat_size)  # fmt: skip
+            return self._ce_env
         if self._env is None:
             from samenav.sim.env import NavBatchEnv
 
@@ -87,7 +106,8 @@ class NavResources:
 
     def __getstate__(self) -> dict[str, Any]:
         # spawned processes rebuild graphs and envs themselves (stores reopen their files lazily anyway)
-        return {**self.__dict__, "_graphs": None, "_views": None, "_objects": {}, "_env": None}
+        return {**self.__dict__, "_graphs": None, "_views": None, "_objects": {}, "_env": None,
+                "_continuous": None, "_ce_env": None}
 
 
 def _names(tasks: Sequence[str] | str) -> list[str]:
@@ -244,17 +264,16 @@ class NavDataModule(L.LightningDataModule):
 
     @property
     def eval_tasks(self) -> list[str]:
-        """Validation tasks that run in the discrete environment.
+        """Validation tasks that can be evaluated here: R2R-CE (continuous) only on a generated world, whose house
+        geometry the continuous environment rebuilds; on a real data root it is skipped with a warning."""
+        from samenav.sim.continuous import continuous_available
 
-        R2R-CE needs the continuous environment's own rollout (waypoint predictor + controller), which the discrete
-        evaluation here does not drive; it is skipped with a warning.
-        """
-        skipped = [t for t in self.val_tasks if t in EVAL_ONLY_TASKS]
+        skipped = [t for t in self.val_tasks if t in EVAL_ONLY_TASKS and not continuous_available(self.root)]
         if skipped and not getattr(self, "_warned_eval_only", False):
-            log.warning("skipping %s: evaluated in the continuous environment, not by the discrete rollouts",
-                        ", ".join(skipped))  # fmt: skip
+            log.warning("skipping %s: the continuous environment needs a generated world (world.json) in %s",
+                        ", ".join(skipped), self.root)  # fmt: skip
             self._warned_eval_only = True
-        return [t for t in self.val_tasks if t not in EVAL_ONLY_TASKS]
+        return [t for t in self.val_tasks if t not in skipped]
 
     # -- data ------------------------------------------------------------------------------------------------
     def prepare_data(self) -> None:

@@ -61,13 +61,25 @@ def policy_predictions(
     """Greedy (argmax) rollout of one batch -> submission entries."""
     from samenav.agent.rollout import rollout
 
+    if getattr(env, "is_continuous", False):
+        graphs = env.graphs  # the continuous env's own waypoint maps, not the scan graphs
     out = rollout(policy, env, episodes, mode="argmax", max_steps=max_steps, graphs=graphs)
     if routing is not None:
         routing.add(out.routing, out.routing_active, out.task_ids)
-    return [
+    entries = [
         submission_entry(ep, traj, obj, d)
         for ep, traj, obj, d in zip(episodes, out.trajectories, out.pred_obj_ids, out.pred_obj_directions)
     ]
+    return _with_positions(env, entries)
+
+
+def _with_positions(env: Any, entries: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Continuous episodes are scored on their low-level path: add it (``positions``) to the entries."""
+    if getattr(env, "is_continuous", False):
+        from samenav.sim.continuous import add_positions
+
+        add_positions(env, entries)
+    return entries
 
 
 def random_predictions(
@@ -104,7 +116,14 @@ def random_predictions(
             if o.obj_directions is not None:
                 direction = (float(o.obj_directions[j, 0]), float(o.obj_directions[j, 1]))
         entries.append(submission_entry(ep, traj, obj, direction))
-    return entries
+    return _with_positions(env, entries)
+
+
+def continuous_world_for(resources: Any, task: str) -> Any:
+    """The ``ContinuousWorld`` a continuous task is scored in (None for the discrete tasks)."""
+    from samenav.sim.continuous import CONTINUOUS_TASKS
+
+    return resources.continuous_world if task in CONTINUOUS_TASKS else None
 
 
 def has_references(episodes: Sequence[Episode]) -> bool:
@@ -113,14 +132,31 @@ def has_references(episodes: Sequence[Episode]) -> bool:
 
 
 def score_split(
-    split: str, task: str, episodes: Sequence[Episode], predictions: Iterable[Mapping[str, Any]], graphs: Any
-) -> tuple[dict[str, float], float]:
-    """Flat ``split/task/metric`` numbers and the task's normalised SPL (selection score contribution)."""
-    from samenav.metrics import evaluate
+    split: str,
+    task: str,
+    episodes: Sequence[Episode],
+    predictions: Iterable[Mapping[str, Any]],
+    graphs: Any,
+    world: Any = None,
+) -> tuple[dict[str, float], float | None]:
+    """Flat ``split/task/metric`` numbers and the task's normalised SPL (selection score contribution).
 
-    metrics = evaluate(task, episodes, list(predictions), graphs)
-    oracle = oracle_goal_progress(episodes, graphs) if task == "cvdn" else None
+    ``world`` is the ``ContinuousWorld`` continuous tasks (R2R-CE) are scored in (free-space geodesics). They are
+    zero-shot in the paper (Table 5), so they get no selection-score contribution (None).
+    """
+    from samenav.metrics import evaluate
+    from samenav.sim.continuous import CONTINUOUS_TASKS, evaluate_continuous
+
+    if task in CONTINUOUS_TASKS:
+        if world is None:
+            raise ValueError(f"{split}/{task}: a continuous task is scored in its ContinuousWorld; pass world=")
+        metrics = evaluate_continuous(episodes, list(predictions), world)
+    else:
+        metrics = evaluate(task, episodes, list(predictions), graphs)
     flat = {metric_key(split, task, k): float(v) for k, v in metrics.items()}
+    if task in CONTINUOUS_TASKS:
+        return flat, None
+    oracle = oracle_goal_progress(episodes, graphs) if task == "cvdn" else None
     return flat, normalised_spl(task, metrics, oracle)
 
 
@@ -170,9 +206,10 @@ def evaluate_all(
             if out_dir is not None:
                 atomic_write_json(Path(out_dir) / f"submit_{task}_{split}.json", preds)
             if has_references(episodes):
-                flat, nspl = score_split(split, task, episodes, preds, res.graphs)
+                flat, nspl = score_split(split, task, episodes, preds, res.graphs, continuous_world_for(res, task))
                 metrics.update(flat)
-                per_split.setdefault(split, {})[task] = nspl
+                if nspl is not None:
+                    per_split.setdefault(split, {})[task] = nspl
             if timings is not None:
                 timings[f"{split}/{task}"] = len(episodes) / max(elapsed, 1e-9)
             log.info("%s %s: %d episodes in %.1f s", split, task, len(episodes), elapsed)
@@ -229,6 +266,7 @@ def evaluate_policy(
 
 __all__ = [
     "add_scores",
+    "continuous_world_for",
     "eval_max_steps",
     "evaluate_all",
     "evaluate_policy",

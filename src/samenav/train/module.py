@@ -31,7 +31,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from samenav.data.episode import Episode
 from samenav.train.errors import NonFiniteLossError
-from samenav.train.evaluate import policy_predictions, score_split
+from samenav.train.evaluate import continuous_world_for, policy_predictions, score_split
 from samenav.train.results import SCORE_METRIC, selection_score
 from samenav.train.routing_stats import RoutingStats
 
@@ -202,12 +202,14 @@ class NavLightningModule(L.LightningModule):
         per_split: dict[str, dict[str, float]] = defaultdict(dict)
         for i, (split, task, episodes) in enumerate(dm.val_sets):
             preds = [p for part in gathered for p in part.get(i, [])]
-            flat, nspl = score_split(split, task, episodes, preds, self.resources.graphs)
-            per_split[split][task] = nspl
+            world = continuous_world_for(self.resources, task)
+            flat, nspl = score_split(split, task, episodes, preds, self.resources.graphs, world)
             for key, value in flat.items():
                 if not key.endswith(("/num_episodes", "/missing")):
                     self.log(key, value, rank_zero_only=False, sync_dist=False)
-            self.log(f"{split}/{task}/nspl", nspl)
+            if nspl is not None:  # continuous tasks are zero-shot: not part of checkpoint selection
+                per_split[split][task] = nspl
+                self.log(f"{split}/{task}/nspl", nspl)
         for split, per_task in per_split.items():
             self.log(f"{split}/{SCORE_METRIC}", selection_score(per_task), prog_bar=split == "val_unseen")
         self._val_preds.clear()
