@@ -6,7 +6,7 @@ Public API (see ``docs/architecture.md``):
 * MoE parts: ``MoEConfig``, ``Router``, ``MoELinear``, ``MoEFFN``, ``RoutingFeature``, ``balance_loss``;
 * weights: ``load_bert_weights``, ``load_checkpoint`` (DUET / ScaleVLN / SAME / samenav), ``load_policy``,
   ``export_duet_state_dict``, ``LoadReport``, ``CheckpointShapeError``;
-* ``RoutingStats`` (experts chosen per task x step), ``count_parameters``;
+* ``count_parameters``;
 * the tensor contracts of ``inputs``.
 """
 
@@ -23,7 +23,6 @@ from .inputs import (
 from .moe import POSITIONS, ROUTING_TYPES, MoEConfig, MoEFFN, MoELinear, Router, balance_loss
 from .policy import SAMEPolicy, build_policy, dynamic_fusion
 from .routing import RoutingFeature
-from .routing_stats import RoutingStats
 from .weights import (
     CheckpointShapeError,
     LoadReport,
@@ -59,7 +58,6 @@ __all__ = [
     "Router",
     "RoutingFeature",
     "RoutingInfo",
-    "RoutingStats",
     "SAMEPolicy",
     "TextInputs",
     "TextState",

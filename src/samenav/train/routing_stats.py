@@ -43,7 +43,10 @@ class RoutingStats:
                     if info.mask is not None:
                         keep &= info.mask.cpu().numpy().astype(bool).reshape(-1)
                 else:
-                    continue
+                    raise ValueError(
+                        f"routing[{t}][{name!r}]: {rows} routing rows for a batch of {b_size}; expected one per "
+                        "sample (state-adaptive routing) or a multiple of it (token routing, B x tokens)"
+                    )
                 for task_idx in np.unique(tasks[sample[keep]]) if keep.any() else ():
                     sel = keep & (tasks[sample] == task_idx)
                     hist = np.bincount(idx[sel].ravel(), minlength=num_experts)
