@@ -80,3 +80,19 @@ def test_output_folder_rules(tmp_path: Path) -> None:
     scenes = {p.stem for p in DataLayout(root).annotations("objnav", "train").iterdir()}
     assert scenes == set(second["houses"]["train"]) and not scenes & first
     assert sorted(p.name for p in tmp_path.iterdir()) == ["mine", "w"], "no temporary folders are left behind"
+
+
+def test_scalevln_houses_hold_only_the_augmentation(tmp_path: Path) -> None:
+    """Like ScaleVLN's HM3D scans: extra training-only houses, navigable (connectivity + views), with no other task."""
+    extra = {"houses.train": 1, "houses.scalevln": 2, "episodes.scalevln.train": 6}
+    root = generate("tiny", tmp_path / "w", seed=1, overrides=extra)
+    houses = read_manifest(root)["houses"]
+    assert len(houses["scalevln"]) == 2 and not set(houses["scalevln"]) & set(houses["train"])
+    layout = DataLayout(root)
+    graphs = Connectivity.load(layout.connectivity)
+    aug = read_episodes("scalevln", "train", layout, graphs=graphs)
+    assert len(aug) == 6 and {ep.scan for ep in aug} == set(houses["scalevln"])
+    for task in ("r2r", "reverie", "soon", "cvdn", "rxr_en"):
+        assert not {ep.scan for ep in read_episodes(task, "train", layout, graphs=graphs)} & set(houses["scalevln"])
+    with pytest.raises(ValueError, match=r"houses.scalevln must be 0 or more"):
+        generate("tiny", tmp_path / "bad", overrides={"houses.scalevln": -1})

@@ -1,7 +1,9 @@
 """``generate``: houses -> connectivity, features and every task's annotation files under one data root.
 
 Houses are built one at a time (memory stays bounded by one house plus the annotation records) in a fixed order:
-training houses (which also hold val_seen), then the held-out val_unseen and test houses. Every random stream is
+training houses (which also hold val_seen), the held-out val_unseen and test houses, then the optional ScaleVLN
+houses (training-only houses with nothing but the augmentation's instructions, like ScaleVLN's HM3D scans; without
+them the augmentation is spread over the training houses). Every random stream is
 seeded from ``(seed, house index, ...)``, and the writers are byte-deterministic, so a seed fixes every byte.
 """
 
@@ -42,7 +44,7 @@ log = logging.getLogger(__name__)
 
 # Episode splits held by each house split: val_seen uses new paths in the training houses.
 EPISODE_SPLITS: Mapping[str, tuple[str, ...]] = {"train": ("train", "val_seen"), "val_unseen": ("val_unseen",),
-                                                 "test": ("test",)}  # fmt: skip
+                                                 "test": ("test",), "scalevln": ("train",)}  # fmt: skip
 MANIFEST = "world.json"
 
 
@@ -73,6 +75,11 @@ class _Annotations:
 def _house_episodes(ctx: HouseContext, cfg: WorldConfig, ann: _Annotations, share: dict[str, tuple[int, int]]) -> None:
     """All tasks' records of one house. ``share[split] = (house position in its split, houses in the split)``."""
     per = cfg.instructions_per_path
+    if ctx.house.split == "scalevln":  # augmentation-only houses
+        i, n = share["train"]
+        ann.add("scalevln", "train", scalevln_records(ctx, quota(cfg.count("scalevln", "train"), n, i),
+                                                      ann.next_id["scalevln"]))  # fmt: skip
+        return
     for split in EPISODE_SPLITS[ctx.house.split]:
         i, n = share[split]
 
@@ -102,7 +109,7 @@ def _house_episodes(ctx: HouseContext, cfg: WorldConfig, ann: _Annotations, shar
         scene = objnav_scene(ctx, count("objnav"), split, 0)
         if scene:
             ann.objnav[split][ctx.house.scan] = scene
-        if split == "train":
+        if split == "train" and not cfg.houses.get("scalevln", 0):
             ann.add("scalevln", split, scalevln_records(ctx, count("scalevln"), ann.next_id["scalevln"]))  # fmt: skip
 
 
@@ -176,7 +183,9 @@ def _write(cfg: WorldConfig, out: Path, seed: int) -> None:
         ObjectFeatureWriter(layout.object_features("soon"), "soon", cfg.camera.soon_max_objects) as soon_objs,
     ):
         for split in HOUSE_SPLITS:
-            n = cfg.houses[split]
+            n = cfg.houses.get(split, 0)
+            if not n:  # only the optional ScaleVLN split can be empty
+                continue
             houses_by_split[split] = []
             for i in range(n):
                 house = make_house(cfg, seed, index, split)
@@ -185,10 +194,11 @@ def _write(cfg: WorldConfig, out: Path, seed: int) -> None:
                 ctx = HouseContext(house, HouseGraph(house), camera, encoder, seed, cfg.max_tokens)
                 write_connectivity(layout.connectivity, house)
                 views.write_house(camera)
-                rv_objs.write_house(camera)
-                soon_objs.write_house(camera)
-                for v, vp in enumerate(house.vp_ids):
-                    bboxes[f"{house.scan}_{vp}"] = camera.bbox_entries(v)
+                if split != "scalevln":  # no REVERIE / SOON episode is set in a ScaleVLN house
+                    rv_objs.write_house(camera)
+                    soon_objs.write_house(camera)
+                    for v, vp in enumerate(house.vp_ids):
+                        bboxes[f"{house.scan}_{vp}"] = camera.bbox_entries(v)
                 _house_episodes(ctx, cfg, ann, {s: (i, n) for s in EPISODE_SPLITS[split]})
                 scans.append(house.scan)
                 houses_by_split[split].append(house.scan)

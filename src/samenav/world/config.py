@@ -16,7 +16,10 @@ from typing import Any
 from omegaconf import DictConfig, OmegaConf
 
 SPLITS: tuple[str, ...] = ("train", "val_seen", "val_unseen", "test")
-HOUSE_SPLITS: tuple[str, ...] = ("train", "val_unseen", "test")  # val_seen reuses the train houses
+# val_seen reuses the train houses; "scalevln" (optional) holds extra training-only houses that carry nothing but the
+# ScaleVLN-style augmentation, as ScaleVLN's HM3D houses do
+HOUSE_SPLITS: tuple[str, ...] = ("train", "val_unseen", "test", "scalevln")
+REQUIRED_HOUSE_SPLITS: tuple[str, ...] = ("train", "val_unseen", "test")
 WORLD_TASKS: tuple[str, ...] = ("r2r", "rxr_en", "reverie", "soon", "cvdn", "objnav", "r2r_ce", "scalevln")
 
 
@@ -81,9 +84,11 @@ class WorldConfig:
         for split in self.houses:
             if split not in HOUSE_SPLITS:
                 raise ValueError(f"houses.{split}: unknown house split; valid: {', '.join(HOUSE_SPLITS)}")
-        for split in HOUSE_SPLITS:
+        for split in REQUIRED_HOUSE_SPLITS:
             if self.houses.get(split, 0) < 1:
                 raise ValueError(f"houses.{split} must be at least 1 (every split needs its own houses)")
+        if self.houses.get("scalevln", 0) < 0:
+            raise ValueError("houses.scalevln must be 0 or more")
         for task, per_split in self.episodes.items():
             if task not in WORLD_TASKS:
                 raise ValueError(f"episodes.{task}: unknown task; valid: {', '.join(WORLD_TASKS)}")
