@@ -8,8 +8,9 @@ defaults:
   - task: default
   - model: small
   - moe: default
-  - profile: quick
+  - trainer: cpu           # not used by evaluation (see `device`); here so that a profile's trainer choice composes
   - _self_
+  - profile: quick
 
 task_name: eval
 seed: 0

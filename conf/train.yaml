@@ -12,8 +12,8 @@ defaults:
   - trainer: cpu
   - logger: wandb          # wandb (offline unless you logged in) + CSV; logger=csv for CSV only
   - callbacks: default
+  - _self_                 # before the profile: a profile's optim / schedule values win over this file's defaults
   - profile: quick         # smoke | quick | full: world preset, model size and schedule together
-  - _self_
 
 task_name: train
 seed: 0

@@ -1,22 +1,27 @@
 # @package _global_
-# A CPU-sized run (2 cores, <= 30 min of training): the small world, the small model (MiniLM-initialised text
-# encoder), a higher learning rate than the paper's because most of the model starts from scratch.
+# A CPU-sized run (2 cores, <= 30 min of training): the small world (40 training houses + 60 ScaleVLN houses), the
+# tiny model trained from scratch at a learning rate fit for it, both cores as two data-parallel ranks of 16
+# episodes. Attention dropout is off: with it, scaled_dot_product_attention leaves its fused CPU kernel (attention
+# costs twice as much); every other dropout of the model is kept. On a GPU: profile=quick trainer=gpu.
 defaults:
-  - override /model: small
+  - override /model: tiny
+  - override /trainer: cpu_ddp
+model:
+  attn_dropout: 0.0
 data:
   world_preset: small
-  batch_size: 8
+  batch_size: 16             # per rank
   val_batch_size: 32
   val_max_episodes: 48
   val_splits: [val_unseen]   # the selection score reads val_unseen only; the final evaluation covers every split
 trainer:
   max_steps: 100000
-  max_time: "00:00:25:00"    # training wall time; validation at the end and the final evaluation follow
+  max_time: "00:00:28:00"    # training wall time (validation included); the final evaluation follows
   val_check_interval: 250
   log_every_n_steps: 10
 callbacks:
   last:
     every_n_train_steps: 50
 optim:
-  lr: 1.0e-4
+  lr: 1.0e-3
 profile_name: quick

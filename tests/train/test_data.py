@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections import Counter
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -82,3 +83,18 @@ def test_a_user_data_root_is_never_generated_into(tmp_path):
     with pytest.raises(DataNotFoundError, match="mine does not exist"):
         dm.ensure_data()
     assert not (tmp_path / "mine").exists()
+
+
+def test_a_world_from_an_older_preset_is_an_error_not_reused(tiny_world: Path, tmp_path: Path) -> None:
+    from samenav.data.datamodule import ensure_world
+    from samenav.train.errors import DataNotFoundError
+    from samenav.world import generate
+
+    assert ensure_world(tiny_world, "tiny", 0) == tiny_world  # up to date: reused as it is
+    with pytest.raises(DataNotFoundError, match=r"world.json: .*different 'tiny' preset or seed \(differs in seed\)"):
+        ensure_world(tiny_world, "tiny", 1)
+    old = generate("tiny", tmp_path / "old", seed=0, overrides={"houses.train": 1})
+    before = sorted(p.name for p in old.rglob("*"))
+    with pytest.raises(DataNotFoundError, match=r"differs in houses.train\); move it away"):
+        ensure_world(old, "tiny", 0)
+    assert sorted(p.name for p in old.rglob("*")) == before  # nothing touched

@@ -143,9 +143,20 @@ def ensure_world(root: Path, preset: str, seed: int) -> Path:
     """Generate the procedural world into ``root`` unless it is already there.
 
     Generation goes to a sibling temporary folder that is renamed into place, so concurrent launches (several
-    ranks, a sweep) never see or produce a half-written world; the loser of a race discards its copy.
+    ranks, a sweep) never see or produce a half-written world; the loser of a race discards its copy. A world
+    generated from an older version of the preset is an error, never silently reused (nor silently replaced: runs
+    may point at it).
     """
     if (root / DataLayout(root).connectivity_dir).is_dir():
+        from samenav.world.build import MANIFEST, stale_keys
+
+        if (root / MANIFEST).is_file() and (keys := stale_keys(root, preset, seed)):
+            from samenav.train.errors import DataNotFoundError
+
+            raise DataNotFoundError(
+                f"{root / MANIFEST}: this world was generated from a different '{preset}' preset or seed (differs "
+                f"in {', '.join(keys[:8])}); move it away to regenerate it, or set data.world_dir=<new folder>"
+            )
         return root
     from samenav.world import generate
 

@@ -14,6 +14,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
+from .dropout import Dropout
 from .inputs import RoutingInfo
 from .moe import MoEConfig, MoEFFN, MoELinear, Router
 
@@ -88,7 +89,7 @@ class AttentionBlock(nn.Module):
     def __init__(self, attn: MultiHeadAttention, hidden_size: int, dropout: float, eps: float) -> None:
         super().__init__()
         self.attn = attn
-        self.dropout = nn.Dropout(dropout)
+        self.dropout = Dropout(dropout)
         self.norm = nn.LayerNorm(hidden_size, eps=eps)
 
     def forward(self, x: Tensor, context: Tensor, attn_mask: Tensor, route: RoutingInfo | None = None,
@@ -103,7 +104,7 @@ class FeedForward(nn.Module):
         super().__init__()
         self.fc1 = nn.Linear(hidden_size, ffn_size)
         self.fc2 = nn.Linear(ffn_size, hidden_size)
-        self.dropout = nn.Dropout(dropout)
+        self.dropout = Dropout(dropout)
         self.norm = nn.LayerNorm(hidden_size, eps=eps)
 
     def forward(self, x: Tensor) -> Tensor:
@@ -135,7 +136,7 @@ class PanoLayer(nn.Module):
         self.norm2 = nn.LayerNorm(hidden_size, eps=eps)
         self.fc1 = nn.Linear(hidden_size, ffn_size)
         self.fc2 = nn.Linear(ffn_size, hidden_size)
-        self.dropout = nn.Dropout(dropout)
+        self.dropout = Dropout(dropout)
 
     def forward(self, x: Tensor, mask: Tensor) -> Tensor:
         h = self.norm1(x)

@@ -26,6 +26,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
+from .dropout import Dropout
 from .inputs import RoutingInfo
 
 ROUTING_TYPES: tuple[str, ...] = ("none", "token", "task", "text", "text_task", "multi", "multi_task")
@@ -254,7 +255,7 @@ class MoEFFN(nn.Module):
         self.fc1 = MoELinear(hidden_size, ffn_size, num_experts)
         self.fc2 = MoELinear(ffn_size, hidden_size, num_experts)
         self.norm = ExpertLayerNorm(hidden_size, num_experts, eps)
-        self.dropout = nn.Dropout(dropout)
+        self.dropout = Dropout(dropout)
 
     def expert(self, e: int, x: Tensor) -> Tensor:
         h = self.fc2.expert(e, F.gelu(self.fc1.expert(e, x)))

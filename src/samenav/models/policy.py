@@ -23,6 +23,7 @@ from torch import Tensor, nn
 
 from samenav.data.episode import TASKS
 
+from .dropout import Dropout
 from .inputs import NavInputs, NavOutput, PanoramaInputs, PanoramaState, RoutingInfo, TextInputs, TextState
 from .layers import ActionHead, CrossModalLayer, PanoLayer, TextLayer, biased_key_mask
 from .moe import INIT_STD, MoEConfig, Router, balance_loss
@@ -45,7 +46,7 @@ class TextEmbeddings(nn.Module):
         self.position_embeddings = nn.Embedding(max_len, hidden_size)
         self.token_type_embeddings = nn.Embedding(type_vocab_size, hidden_size)
         self.norm = nn.LayerNorm(hidden_size, eps=eps)
-        self.dropout = nn.Dropout(dropout)
+        self.dropout = Dropout(dropout)
 
     def forward(self, ids: Tensor) -> Tensor:
         positions = torch.arange(ids.shape[1], device=ids.device)
@@ -69,7 +70,7 @@ class PanoramaEmbeddings(nn.Module):
         self.loc_norm = nn.LayerNorm(hidden_size, eps=1e-12)
         self.nav_type_embedding = nn.Embedding(3, hidden_size)
         self.norm = nn.LayerNorm(hidden_size, eps=1e-12)
-        self.dropout = nn.Dropout(dropout)
+        self.dropout = Dropout(dropout)
 
     def project_objects(self, feats: Tensor) -> Tensor:
         if self.obj_linear is not None and self.obj_norm is not None:
@@ -236,7 +237,7 @@ class SAMEPolicy(nn.Module):
         self.text_layers = nn.ModuleList(
             TextLayer(hidden_size, num_heads, ffn_size, dropout, attn_dropout, eps) for _ in range(num_text_layers)
         )
-        self.feat_dropout = nn.Dropout(feat_dropout)
+        self.feat_dropout = Dropout(feat_dropout)
         self.pano_embeddings = PanoramaEmbeddings(hidden_size, img_feat_dim, obj_feat_dim, angle_feat_dim, dropout)
         self.pano_layers = nn.ModuleList(
             PanoLayer(hidden_size, num_heads, ffn_size, dropout, attn_dropout) for _ in range(num_pano_layers)

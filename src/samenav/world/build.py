@@ -241,6 +241,24 @@ def read_manifest(root: Path) -> dict[str, Any]:
     return json.loads(path.read_text())
 
 
+def stale_keys(root: Path, preset: str, seed: int) -> list[str]:
+    """Dotted config keys (and ``seed``) where the world at ``root`` differs from what ``preset`` / ``seed`` make now,
+    e.g. after the preset file changed; [] when it is up to date."""
+    manifest = read_manifest(root)
+    now = json.loads(json.dumps(dataclasses.asdict(load_preset(preset))))
+    out = ["seed"] if int(manifest.get("seed", -1)) != int(seed) else []
+
+    def walk(a: Any, b: Any, prefix: str) -> None:
+        if isinstance(a, dict) and isinstance(b, dict):
+            for k in sorted(set(a) | set(b)):
+                walk(a.get(k), b.get(k), f"{prefix}{k}.")
+        elif a != b:
+            out.append(prefix[:-1])
+
+    walk(manifest.get("config", {}), now, "")
+    return out
+
+
 def rebuild_house(root: Path, scan: str) -> House:
     """The ``House`` behind ``scan`` of a generated world (its geometry is not in the data files), from the manifest."""
     manifest = read_manifest(root)
