@@ -12,12 +12,11 @@ groups:
     split: val_unseen
     task: r2r_ce
     metrics: [ne, sr, spl]
-    pending: "the continuous environment and waypoint predictor are not implemented yet, so no run writes val_unseen/r2r_ce/*"
   - label: "MP3D ObjectNav, continuous (Val)"
     split: val_unseen
     task: objnav_ce
     metrics: [sr, spl]
-    pending: "the continuous environment is not implemented yet, so no run writes val_unseen/objnav_ce/*"
+    pending: "continuous ObjectNav (Habitat-style object-goal navigation in continuous space) is not implemented; only R2R-CE is, so no run writes val_unseen/objnav_ce/*"
 rows:
   - id: navid
     label: "NaVid"

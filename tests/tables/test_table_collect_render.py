@@ -125,12 +125,15 @@ def test_output_shapes(specs, write_run, tmp_path: Path) -> None:
 
 
 def test_pending_cells_say_not_yet_available(specs, write_run, tmp_path: Path) -> None:
-    write_run("main", "same", 0, {"val_unseen/r2r/sr": 50.0})
+    ce = {"val_unseen/r2r_ce/ne": 6.0, "val_unseen/r2r_ce/sr": 30.0, "val_unseen/r2r_ce/spl": 25.0}
+    write_run("main", "same", 0, {"val_unseen/r2r/sr": 50.0, **ce})
     table = collect_table(specs["continuous"], tmp_path / "runs", "smoke", (0,))
     same = next(r for r in table.rows if r.row.id == "same")
-    assert same.status == "done" and {c.status for c in same.cells} == {"pending"}
+    status = {c.key: c.status for c in same.cells}
+    assert same.status == "done" and {status[k] for k in ce} == {"ok"}  # R2R-CE: run in the continuous env
+    assert {v for k, v in status.items() if "objnav_ce" in k} == {"pending"}  # continuous ObjectNav: not built
     md = to_markdown(table)
-    assert "*not yet available (47)*" in md and "continuous environment" in md
+    assert "*not yet available (43)*" in md and "continuous ObjectNav" in md
     assert all(c.holds is None for c in table.claims)  # never judged without numbers
     paper_only = next(r for r in table.rows if r.row.id == "navid")
     assert paper_only.status == "paper" and "– (5.47)" in md

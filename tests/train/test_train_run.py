@@ -71,13 +71,20 @@ def test_profiles_pick_world_model_and_schedule_together(train_cfg, tmp_path):
     sizes = {}
     for profile in ("smoke", "quick", "full"):
         cfg = compose_config("train", [f"profile={profile}"], tmp_path)
-        sizes[profile] = (cfg.data.world_preset, cfg.model.hidden_size, cfg.trainer.max_steps)
+        sizes[profile] = (cfg.data.world_preset, cfg.model.hidden_size, cfg.trainer.max_steps, cfg.optim.lr)
         assert Path(cfg.data.world_dir).name == f"world-{cfg.data.world_preset}-seed0"
         assert cfg.data.root is None  # the embedded world, generated on first use
-    assert sizes == {"smoke": ("tiny", 64, 4), "quick": ("small", 384, 100000), "full": ("paper", 768, 20000)}
+    # the profile's learning rate wins over train.yaml's default (it used to be silently overwritten)
+    assert sizes == {"smoke": ("tiny", 64, 4, 1e-4), "quick": ("small", 64, 100000, 1e-3),
+                     "full": ("paper", 768, 20000, 1e-5)}  # fmt: skip
+    quick = compose_config("train", ["profile=quick"], tmp_path)
+    assert (quick.trainer.accelerator, quick.trainer.devices, quick.trainer.strategy) == ("cpu", 2, "ddp_spawn")
+    assert quick.model.attn_dropout == 0.0 and quick.model.dropout == 0.1
     # the command line has the last word over the profile; the paper's mixture is the default
-    cfg = compose_config("train", ["profile=quick", "model=tiny", "trainer.max_steps=7"], tmp_path)
-    assert (cfg.model.hidden_size, cfg.trainer.max_steps) == (64, 7)
+    cfg = compose_config("train", ["profile=quick", "model=small", "trainer.max_steps=7", "optim.lr=3e-4",
+                                   "trainer=gpu"], tmp_path)  # fmt: skip
+    assert (cfg.model.hidden_size, cfg.trainer.max_steps, cfg.optim.lr) == (384, 7, 3e-4)
+    assert (cfg.trainer.accelerator, cfg.trainer.devices) == ("gpu", 1) and "strategy" not in cfg.trainer
     assert dict(cfg.data.train_tasks) == {"scalevln": 10, "r2r": 1, "rxr_en": 1, "cvdn": 1, "reverie": 1, "soon": 1,
                                           "objnav": 2}  # fmt: skip
     assert (cfg.algo.teacher_weight, cfg.algo.sample_weight, cfg.moe.balance_coef) == (0.2, 1.0, 0.8)
