@@ -26,13 +26,13 @@ import lightning as L
 import numpy as np
 from torch.utils.data import DataLoader
 
-from samenav.data.episode import SPLITS, TASKS, Episode
+from samenav.data.episode import CONTINUOUS_TASKS, SPLITS, TASKS, Episode
 from samenav.data.layout import DataLayout
 from samenav.data.sampler import MultiTaskBatches, StepSampler, collate_episodes
 
 log = logging.getLogger(__name__)
 
-EVAL_ONLY_TASKS = frozenset({"r2r_ce"})  # needs the continuous environment
+EVAL_ONLY_TASKS = CONTINUOUS_TASKS  # evaluated in the continuous environment only
 TRAIN_ONLY_TASKS = frozenset({"scalevln"})  # augmentation data has no validation splits
 OBJECT_TASKS = frozenset({"reverie", "soon"})
 

@@ -17,6 +17,8 @@ from typing import Any
 TASKS: tuple[str, ...] = ("r2r", "rxr_en", "reverie", "cvdn", "soon", "objnav", "r2r_ce", "scalevln")
 TASK_IDS: Mapping[str, int] = MappingProxyType({name: i for i, name in enumerate(TASKS)})
 SPLITS: tuple[str, ...] = ("train", "val_seen", "val_unseen", "test")
+# Tasks whose episodes run in the continuous environment (``sim.continuous``): evaluated zero-shot, never trained on.
+CONTINUOUS_TASKS: frozenset[str] = frozenset({"r2r_ce"})
 
 
 def task_id(task: str) -> int:

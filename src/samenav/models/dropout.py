@@ -2,7 +2,7 @@
 
 Same distribution and scaling as ``nn.Dropout`` (kept elements are scaled by ``1 / (1 - p)``), but on the CPU
 ``torch.rand`` is about three times cheaper than the ``bernoulli_`` kernel ``nn.Dropout`` uses, and dropout was a
-fifth of a small model's training step (``benchmarks/results/train.json``). It has no parameters, so state dicts
+fifth of the tiny model's training step in ``torch.profiler``. It has no parameters, so state dicts
 are unchanged.
 """
 

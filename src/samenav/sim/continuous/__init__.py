@@ -8,6 +8,7 @@
 - ``world``: house geometry per scan, rebuilt from a generated world's ``world.json``.
 """
 
+from samenav.data.episode import CONTINUOUS_TASKS
 from samenav.sim.continuous.controller import GoResult, go_to
 from samenav.sim.continuous.env import MAX_LOW_LEVEL_STEPS, ContinuousNavEnv, WaypointIndex, add_positions
 from samenav.sim.continuous.geodesic import GeodesicGrid
@@ -25,8 +26,6 @@ from samenav.sim.continuous.space import (
 )
 from samenav.sim.continuous.waypoints import Waypoint, WaypointConfig, heatmap, predict_waypoints
 from samenav.sim.continuous.world import ContinuousWorld, continuous_available, from_habitat, to_habitat
-
-CONTINUOUS_TASKS = frozenset({"r2r_ce"})
 
 __all__ = [
     "CONTINUOUS_METRIC_KEYS",
