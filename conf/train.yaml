@@ -27,5 +27,10 @@ eval_batch_size: ${data.val_batch_size}
 eval_max_episodes: null    # cap per task and split of the final evaluation (null = every episode)
 optim:
   lr: 1.0e-5
+  schedule:
+    name: constant          # constant | linear | cosine (decay to final x lr at total_steps)
+    warmup_steps: 0         # linear warmup from lr / warmup_steps
+    total_steps: null       # null = trainer.max_steps
+    final: 0.0
   weight_decay: 0.01
   betas: [0.9, 0.999]

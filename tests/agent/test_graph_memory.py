@@ -29,12 +29,18 @@ def walk(toy_env, toy_graphs, toy_episode):
     states = []
 
     def step(targets, active=None, seed=0):
+        """Update with the ``active`` elements' observations only (as a rollout does); the whole batch's inputs."""
         nonlocal obs
         if targets is not None:
             obs = toy_env.step(targets)
         batch = batch_observations(obs)
         pano = fake_pano(2, seed)
-        memory.update(batch, pano, None if active is None else np.array(active))
+        if active is None:
+            memory.update(batch, pano)
+        else:
+            rows = np.flatnonzero(active)
+            sub = PanoramaState(embeds=pano.embeds[rows], mask=pano.mask[rows], num_views=pano.num_views)
+            memory.update(batch_observations([obs[b] for b in rows]), sub, rows)
         states.append((batch, pano))
         return memory.nav_inputs(batch, pano)
 

@@ -116,3 +116,51 @@ def test_sampled_dagger_iteration_trains(world):
         assert any(g.abs().sum() > 0 for g in grads), name
     assert sample.num_steps <= 6 and len(sample.routing) == sample.num_steps
     assert np.all([a.shape == (len(eps),) for a in sample.routing_active])
+
+
+@pytest.mark.parametrize("task", ("r2r", "reverie", "soon"))
+@pytest.mark.parametrize("moe", [{"routing": "multi", "position": "query"}, {"routing": "token", "position": "ffn"}],
+                         ids=("multi", "token"))  # fmt: skip
+def test_finished_episodes_cost_nothing_and_change_nothing(world, task, moe):
+    """Each step encodes only the episodes still navigating, and a batched rollout equals each episode run
+    alone: same trajectory, stop, grounded object, routing and (batch-mean) loss."""
+    _, _, env = world
+    torch.manual_seed(0)
+    policy = build_policy("tiny", img_feat_dim=env.views.feature_dim, moe=moe).eval()
+    by_length: dict[int, list] = {}
+    for e in episodes(world, task, split="val_unseen", n=60):
+        by_length.setdefault(len(e.path), []).append(e)
+    assert len(by_length) > 1  # reference paths of different lengths: teacher rollouts end apart
+    eps = [e for group in by_length.values() for e in group[:3]]
+    encoded: list[int] = []
+    encode = policy.encode_panorama
+
+    def counting(inputs):
+        encoded.append(inputs.view_feats.shape[0])
+        return encode(inputs)
+
+    policy.encode_panorama = counting
+    for mode in ("argmax", "teacher"):
+        encoded.clear()
+        batched = rollout(policy, env, eps, mode=mode)
+        active = torch.stack(batched.routing_active)  # (steps, B)
+        assert encoded == active.sum(1).tolist()
+        if mode == "teacher":
+            assert active[-1].sum() < len(eps)
+        alone = [rollout(policy, env, [ep], mode=mode) for ep in eps]
+        assert batched.trajectories == [a.trajectories[0] for a in alone]
+        assert batched.pred_obj_ids == [a.pred_obj_ids[0] for a in alone]
+        assert batched.nav_loss.item() == pytest.approx(np.mean([a.nav_loss.item() for a in alone]), rel=1e-5)
+        for b, a in enumerate(alone):
+            steps = int(active[:, b].sum())
+            assert steps == a.num_steps
+            for t in range(steps):
+                for name, info in batched.routing[t].items():
+                    assert torch.equal(element_experts(info, b, len(eps)), element_experts(a.routing[t][name], 0, 1))
+
+
+def element_experts(info, b: int, b_size: int) -> torch.Tensor:
+    """The experts chosen for element b: its row, or under token routing its real (unpadded) tokens' rows."""
+    rows = info.topk_idx.shape[0] // b_size
+    chosen = info.topk_idx[b * rows : (b + 1) * rows]
+    return chosen if info.mask is None else chosen[info.mask[b * rows : (b + 1) * rows]]

@@ -15,6 +15,7 @@ from samenav.train.results import read_metrics
 from samenav.train.run import train
 
 SCHEDULE = ["trainer.val_check_interval=2", "callbacks.last.every_n_train_steps=2", "seed=5"]
+DECAY = ["optim.schedule.name=cosine", "optim.schedule.warmup_steps=1"]  # the scheduler state resumes too
 
 
 def scores(metrics: dict) -> dict:
@@ -48,14 +49,14 @@ def nan_at_step(monkeypatch):
 
 
 def test_nan_stops_the_run_and_resume_matches_an_uninterrupted_run(train_cfg, tmp_path, nan_at_step, monkeypatch):
-    whole = train(train_cfg(tmp_path / "whole", "trainer.max_steps=4", *SCHEDULE))
+    whole = train(train_cfg(tmp_path / "whole", "trainer.max_steps=4", *SCHEDULE, *DECAY))
     assert whole["run"]["global_step"] == 4
 
     # the same run dies at step 3: the error names the step and the task, the step-2 checkpoint survives
     broken = tmp_path / "broken"
     nan_at_step(3)
     with pytest.raises(NonFiniteLossError, match=r"global step 3, task '\w+'") as err:
-        train(train_cfg(broken, "trainer.max_steps=4", *SCHEDULE))
+        train(train_cfg(broken, "trainer.max_steps=4", *SCHEDULE, *DECAY))
     assert err.value.step == 3
     last = torch.load(broken / "checkpoints" / "last.ckpt", weights_only=False)
     assert last["global_step"] == 2
@@ -65,7 +66,7 @@ def test_nan_stops_the_run_and_resume_matches_an_uninterrupted_run(train_cfg, tm
 
     # `ckpt_path=last` in the same run folder continues from step 2 and ends where the uninterrupted run ended
     monkeypatch.undo()
-    resumed = train(train_cfg(broken, "trainer.max_steps=4", *SCHEDULE, "ckpt_path=last"))
+    resumed = train(train_cfg(broken, "trainer.max_steps=4", *SCHEDULE, *DECAY, "ckpt_path=last"))
     assert resumed["run"]["status"] == "done" and resumed["run"]["resumed_from"].endswith("last.ckpt")
     assert scores(resumed) == scores(whole)
     a, b = policy_weights(tmp_path / "whole/checkpoints/last.ckpt"), policy_weights(broken / "checkpoints/last.ckpt")

@@ -75,7 +75,7 @@ def test_profiles_pick_world_model_and_schedule_together(train_cfg, tmp_path):
         assert Path(cfg.data.world_dir).name == f"world-{cfg.data.world_preset}-seed0"
         assert cfg.data.root is None  # the embedded world, generated on first use
     # the profile's learning rate wins over train.yaml's default (it used to be silently overwritten)
-    assert sizes == {"smoke": ("tiny", 64, 4, 1e-4), "quick": ("small", 64, 100000, 1e-3),
+    assert sizes == {"smoke": ("tiny", 64, 4, 1e-4), "quick": ("small", 64, 100000, 2e-3),
                      "full": ("paper", 768, 20000, 1e-5)}  # fmt: skip
     quick = compose_config("train", ["profile=quick"], tmp_path)
     assert (quick.trainer.accelerator, quick.trainer.devices, quick.trainer.strategy) == ("cpu", 2, "ddp_spawn")

@@ -168,27 +168,29 @@ class GraphMemory:
         self.hops[bs, :m, :m] = np.where(better, hk[:, :, None] + hk[:, None, :], hops)
 
     # -- per-step update -----------------------------------------------------------------------------------
-    def update(self, obs: ObservationBatch, pano: PanoramaState, active: np.ndarray | None = None) -> None:
-        """Add this step's current viewpoint (visited) and candidates (frontier) for the ``active`` elements.
+    def update(self, obs: ObservationBatch, pano: PanoramaState, elems: np.ndarray | None = None) -> None:
+        """Add this step's current viewpoint (visited) and candidates (frontier) of the elements ``elems``.
 
-        Visited node embedding := masked mean of the current panorama (overwriting whatever the frontier mean
-        was); each unvisited candidate adds its view's embedding to its running mean.
+        Row i of ``obs`` / ``pano`` is element ``elems[i]`` (default: row b is element b), so a rollout encodes
+        only the episodes still navigating. Visited node embedding := masked mean of the current panorama
+        (overwriting whatever the frontier mean was); each unvisited candidate adds its view's embedding to its
+        running mean.
         """
         self.t += 1
-        b_size = obs.batch_size
-        active = np.ones(b_size, dtype=bool) if active is None else np.asarray(active, dtype=bool)
-        offsets = np.concatenate([[0], np.cumsum(np.bincount(obs.cand_batch, minlength=b_size))])
-        visit_b, visit_k, acc_c, acc_b, acc_s = [], [], [], [], []
+        rows = self._rows(obs, elems)
+        offsets = np.concatenate([[0], np.cumsum(np.bincount(obs.cand_batch, minlength=obs.batch_size))])
+        visit_i, visit_b, visit_k, acc_c, acc_b, acc_s = [], [], [], [], [], []
         relax_b, relax_k, relax_n = [], [], []
-        for b in np.flatnonzero(active).tolist():
-            k = self._add(b, obs.viewpoints[b], obs.positions[b])
+        for i, b in enumerate(rows.tolist()):
+            k = self._add(b, obs.viewpoints[i], obs.positions[i])
             first_visit = not self.visited[b, k]
             self.visited[b, k] = True
             self.step_ids[b, k] = self.t
             self.cur[b] = k
+            visit_i.append(i)
             visit_b.append(b)
             visit_k.append(k)
-            lo, hi = offsets[b], offsets[b + 1]
+            lo, hi = offsets[i], offsets[i + 1]
             slots = [self._add(b, obs.cand_vps[c], obs.cand_positions[c]) for c in range(lo, hi)]
             for c, s in zip(range(lo, hi), slots):
                 if not self.visited[b, s]:
@@ -203,12 +205,20 @@ class GraphMemory:
             self._relax(relax_b, relax_k, relax_n)
         if not visit_b:
             return
-        self._update_embeds(obs, pano, visit_b, visit_k, acc_c, acc_b, acc_s)
+        self._update_embeds(obs, pano, visit_i, visit_b, visit_k, acc_c, acc_b, acc_s)
+
+    def _rows(self, obs: ObservationBatch, elems: np.ndarray | None) -> np.ndarray:
+        """The element of each observation row."""
+        rows = np.arange(len(self.graphs)) if elems is None else np.asarray(elems, dtype=np.int64)
+        if len(rows) != obs.batch_size:
+            raise ValueError(f"{obs.batch_size} observation rows for {len(rows)} map elements")
+        return rows
 
     def _update_embeds(
         self,
         obs: ObservationBatch,
         pano: PanoramaState,
+        visit_i: list[int],
         visit_b: list[int],
         visit_k: list[int],
         acc_c: list[int],
@@ -220,21 +230,22 @@ class GraphMemory:
             avg = masked_mean(embeds[:, :v], pano.mask[:, :v])
         else:
             avg = masked_mean(embeds, pano.mask)
-        b_size, hidden = embeds.shape[0], embeds.shape[-1]
+        hidden = embeds.shape[-1]
         if self._sums is None:
-            self._sums = embeds.new_zeros(b_size, self._cap, hidden)
+            self._sums = embeds.new_zeros(len(self.graphs), self._cap, hidden)
         elif self._sums.shape[1] < self._cap:
-            pad = self._sums.new_zeros(b_size, self._cap - self._sums.shape[1], hidden)
+            pad = self._sums.new_zeros(len(self.graphs), self._cap - self._sums.shape[1], hidden)
             self._sums = torch.cat([self._sums, pad], 1)
         dev = embeds.device
-        vb = torch.as_tensor(visit_b, dtype=torch.long, device=dev)
-        vk = torch.as_tensor(visit_k, dtype=torch.long, device=dev)
-        sums = self._sums.index_put((vb, vk), avg[vb])
+
+        def t(x: list[int] | np.ndarray) -> Tensor:
+            return torch.as_tensor(x, dtype=torch.long, device=dev)
+
+        sums = self._sums.index_put((t(visit_b), t(visit_k)), avg[t(visit_i)])
         self._counts[visit_b, visit_k] = 1.0
         if acc_c:
-            ab = torch.as_tensor(acc_b, dtype=torch.long, device=dev)
-            views = torch.as_tensor(obs.cand_view[acc_c], dtype=torch.long, device=dev)
-            sums = sums.index_put((ab, torch.as_tensor(acc_s, dtype=torch.long, device=dev)), embeds[ab, views], True)
+            views = t(obs.cand_view[acc_c])
+            sums = sums.index_put((t(acc_b), t(acc_s)), embeds[t(obs.cand_batch[acc_c]), views], True)
             np.add.at(self._counts, (np.asarray(acc_b), np.asarray(acc_s)), 1.0)
         self._sums = sums
 
@@ -266,10 +277,12 @@ class GraphMemory:
         """Viewpoint of map token ``action`` (None for 0 = stop)."""
         return None if action <= 0 else self.node_vps[b][action - 1]
 
-    def nav_inputs(self, obs: ObservationBatch, pano: PanoramaState) -> NavInputs:
-        """Pad the maps and the current panoramas into :class:`NavInputs` (all per-pair work vectorised)."""
-        b_size = obs.batch_size
-        n_nodes = self.num_nodes
+    def nav_inputs(self, obs: ObservationBatch, pano: PanoramaState, elems: np.ndarray | None = None) -> NavInputs:
+        """Pad the maps of ``elems`` (row i = element ``elems[i]``, as in :meth:`update`) and the current panoramas
+        into :class:`NavInputs` (all per-pair work vectorised)."""
+        rows = self._rows(obs, elems)
+        b_size = len(rows)
+        n_nodes = self.num_nodes[rows]
         m = int(n_nodes.max())
         n = m + 1
         dev, dtype = pano.embeds.device, pano.embeds.dtype
@@ -277,21 +290,24 @@ class GraphMemory:
         valid = np.arange(m)[None, :] < n_nodes[:, None]  # (B, M)
 
         # global branch
-        counts = torch.from_numpy(self._counts[:, :m]).to(dev, dtype).clamp_min(1.0).unsqueeze(-1)
-        sums = self._sums[:, :m] if self._sums is not None else pano.embeds.new_zeros(b_size, m, hidden)
+        counts = torch.from_numpy(self._counts[rows, :m]).to(dev, dtype).clamp_min(1.0).unsqueeze(-1)
+        if self._sums is None:
+            sums = pano.embeds.new_zeros(b_size, m, hidden)
+        else:
+            sums = self._sums[:, :m] if elems is None else self._sums[torch.from_numpy(rows).to(dev), :m]
         gmap_embeds = torch.cat([pano.embeds.new_zeros(b_size, 1, hidden), sums / counts], 1)
 
-        node_fts = self._pos_fts(obs, m, valid)  # (B, M, 7)
+        node_fts = self._pos_fts(obs, rows, m, valid)  # (B, M, 7)
         gmap_pos = np.zeros((b_size, n, 7), dtype=np.float32)
         gmap_pos[:, 0] = STOP_POS_FTS
         gmap_pos[:, 1:] = node_fts
         pair = np.zeros((b_size, n, n), dtype=np.float32)
-        sub = self.dist[:, :m, :m]
+        sub = self.dist[rows, :m, :m]
         pair[:, 1:, 1:] = np.where(valid[:, :, None] & valid[:, None, :], sub, 0.0)
         step_ids = np.zeros((b_size, n), dtype=np.int64)
-        step_ids[:, 1:] = np.where(valid, self.step_ids[:, :m], 0)
+        step_ids[:, 1:] = np.where(valid, self.step_ids[rows, :m], 0)
         visited = np.zeros((b_size, n), dtype=bool)
-        visited[:, 1:] = valid & self.visited[:, :m]
+        visited[:, 1:] = valid & self.visited[rows, :m]
         gmap_mask = np.arange(n)[None, :] <= n_nodes[:, None]
 
         # local branch: [stop] + views + objects
@@ -300,7 +316,7 @@ class GraphMemory:
         local_to_global[:, 0] = 0
         if len(obs.cand_vps):
             slot = np.fromiter(
-                (self.node_slot[b].get(vp, -1) for b, vp in zip(obs.cand_batch.tolist(), obs.cand_vps)),
+                (self.node_slot[b].get(vp, -1) for b, vp in zip(rows[obs.cand_batch].tolist(), obs.cand_vps)),
                 dtype=np.int64,
                 count=len(obs.cand_vps),
             )
@@ -334,17 +350,18 @@ class GraphMemory:
             num_views=pano.num_views,
         )
 
-    def _pos_fts(self, obs: ObservationBatch, m: int, valid: np.ndarray) -> np.ndarray:
-        """DUET's 7 position features of every node relative to the agent's node and heading/elevation."""
-        rows = np.arange(obs.batch_size)
-        here = self.positions[rows, self.cur]  # (B, 3)
-        delta = self.positions[:, :m] - here[:, None, :]
+    def _pos_fts(self, obs: ObservationBatch, rows: np.ndarray, m: int, valid: np.ndarray) -> np.ndarray:
+        """DUET's 7 position features of every node of elements ``rows`` relative to the agent's node and
+        heading / elevation."""
+        cur = self.cur[rows]
+        here = self.positions[rows, cur]  # (B, 3)
+        delta = self.positions[rows, :m] - here[:, None, :]
         xy = np.hypot(delta[..., 0], delta[..., 1])
         xyz = np.linalg.norm(delta, axis=-1)
         heading = np.arctan2(delta[..., 0], delta[..., 1]) - obs.headings[:, None]
         elevation = np.arctan2(delta[..., 2], xy) - obs.elevations[:, None]
-        graph_dist = self.dist[rows, self.cur, :m]
-        hops = self.hops[rows, self.cur, :m]
+        graph_dist = self.dist[rows, cur, :m]
+        hops = self.hops[rows, cur, :m]
         fts = np.stack(
             [
                 np.sin(heading),

@@ -2,7 +2,9 @@
 
 One step: observations -> :class:`PanoramaInputs` -> ``policy.encode_panorama`` -> graph-memory update ->
 :class:`NavInputs` -> ``policy.navigate`` -> an action over the map tokens (0 = stop, else a map node, possibly
-far away: the environment teleports along the shortest path, backtracking included).
+far away: the environment teleports along the shortest path, backtracking included). Only the episodes still
+navigating are encoded at a step (DUET pads finished ones along to the end): a trained agent's sampled rollouts
+leave about a third of the batch's element-steps finished, and nothing else changes.
 
 DUET behaviours mirrored (``map_nav_src/r2r/agent.py``, ``reverie/agent_obj.py``, ``soon/agent_obj.py``):
 - CE on the fused logits with reduction "sum", divided by the batch size; finished episodes carry no label.
@@ -85,7 +87,7 @@ class RolloutOutput:
     final_viewpoints: list[str]
     pred_obj_ids: list[str | None]  # predicted object at the final viewpoint (REVERIE / SOON), else None
     pred_obj_directions: list[tuple[float, float] | None]  # its absolute (heading, elevation) (SOON)
-    routing: list[dict[str, RoutingInfo]]  # per step, detached
+    routing: list[dict[str, RoutingInfo]]  # per step, detached; finished elements' rows are zeros
     routing_active: list[Tensor]  # per step, (B,) bool: elements still navigating at that step
     task_ids: Tensor  # (B,)
     num_steps: int
@@ -98,18 +100,34 @@ def max_steps_for(episodes: Sequence[Episode], train: bool) -> np.ndarray:
     return np.array([table[e.task] for e in episodes], dtype=np.int64)
 
 
-def _detach(routing: Mapping[str, RoutingInfo]) -> dict[str, RoutingInfo]:
+def _detach(routing: Mapping[str, RoutingInfo], rows: np.ndarray, b_size: int) -> dict[str, RoutingInfo]:
+    """Detached routing decisions scattered back to the whole batch (``rows`` were computed; the other rows are
+    zeros, marked inactive by ``routing_active``), so that per-step statistics index elements, not rows."""
+    if len(rows) == b_size:
+        return {k: replace(v, probs=v.probs.detach(), topk_idx=v.topk_idx.detach(),
+                           topk_weight=v.topk_weight.detach()) for k, v in routing.items()}  # fmt: skip
+    index = torch.from_numpy(rows)
+
+    def scatter(x: Tensor) -> Tensor:
+        x = x.detach()
+        per_row = x.reshape(len(rows), -1, *x.shape[1:])  # (A, tokens, ...): tokens = 1 unless token routing
+        out = per_row.new_zeros(b_size, *per_row.shape[1:])
+        out[index.to(x.device)] = per_row
+        return out.reshape(-1, *x.shape[1:])
+
     return {
-        k: replace(v, probs=v.probs.detach(), topk_idx=v.topk_idx.detach(), topk_weight=v.topk_weight.detach())
+        k: RoutingInfo(
+            scatter(v.probs), scatter(v.topk_idx), scatter(v.topk_weight), None if v.mask is None else scatter(v.mask)
+        )
         for k, v in routing.items()
     }
 
 
-def _object_targets(batch: ObservationBatch, episodes: Sequence[Episode], active: np.ndarray, width: int) -> np.ndarray:
-    """Index of the target object among the current viewpoint's objects where it is a goal viewpoint, else ignore."""
+def _object_targets(batch: ObservationBatch, episodes: Sequence[Episode], width: int) -> np.ndarray:
+    """Index of the target object among the current viewpoint's objects where it is a goal viewpoint, else ignore
+    (row b of ``batch`` is ``episodes[b]``)."""
     targets = np.full(len(episodes), IGNORE_INDEX, dtype=np.int64)
-    for b in np.flatnonzero(active).tolist():
-        ep = episodes[b]
+    for b, ep in enumerate(episodes):
         if ep.obj_id is None or batch.viewpoints[b] not in ep.goal_vps:
             continue
         ids = batch.obj_ids[b]
@@ -183,22 +201,26 @@ def rollout(
         final_vps = [e.start_vp for e in episodes]
         step = 0
         for step in range(int(limits.max())):
+            # only the episodes still navigating are encoded (row i = element rows[i]); finished ones cost nothing
             active = ~ended
-            batch = batch_observations(obs, device)
+            rows = np.flatnonzero(active)
+            every = len(rows) == b_size
+            batch = batch_observations(obs if every else [obs[b] for b in rows.tolist()], device)
             inputs = pano_hook(batch.inputs) if pano_hook is not None else batch.inputs
             pano = policy.encode_panorama(inputs)
-            memory.update(batch, pano, active)
-            out = policy.navigate(text, pano, memory.nav_inputs(batch, pano))
+            memory.update(batch, pano, rows)
+            step_text = text if every else text.select(torch.from_numpy(rows).to(device))
+            out = policy.navigate(step_text, pano, memory.nav_inputs(batch, pano, rows))
             logits = out.fused_logits
 
             labels = None
             if expert is not None:
                 labels = expert.follow_path(memory, paths, active) if teacher == "path" else expert.spl(memory, active)
-                target = torch.from_numpy(labels).to(device)
+                target = torch.from_numpy(labels[rows]).to(device)
                 nav_loss = nav_loss + F.cross_entropy(logits, target, ignore_index=IGNORE_INDEX, reduction="sum")
                 num_labels += int((labels != IGNORE_INDEX).sum())
                 if out.obj_logits is not None:
-                    obj_t = _object_targets(batch, episodes, active, out.obj_logits.shape[1])
+                    obj_t = _object_targets(batch, [episodes[b] for b in rows.tolist()], out.obj_logits.shape[1])
                     if (obj_t != IGNORE_INDEX).any():
                         obj_target = torch.from_numpy(obj_t).to(device)
                         obj_loss = obj_loss + F.cross_entropy(
@@ -207,7 +229,7 @@ def rollout(
 
             probs = torch.softmax(logits.detach().float(), 1)
             if mode == "teacher":
-                action = torch.from_numpy(np.maximum(labels, 0)).to(device)  # no label (nothing left): stop
+                action = torch.from_numpy(np.maximum(labels[rows], 0)).to(device)  # no label (nothing left): stop
             elif mode == "sample":
                 action = torch.multinomial(probs, 1, generator=generator).squeeze(1)
             else:
@@ -215,14 +237,17 @@ def rollout(
             packed = [action.float(), probs[:, 0]]
             if out.obj_logits is not None:
                 packed.append(out.obj_logits.detach().argmax(1).float())
-            decoded = torch.stack(packed).cpu().tolist()  # the step's one device -> host transfer
-            actions = np.array(decoded[0], dtype=np.int64)
-            memory.record_stop(np.asarray(decoded[1]), active)
+            decoded = torch.stack(packed).cpu().numpy()  # the step's one device -> host transfer
+            actions = np.zeros(b_size, dtype=np.int64)
+            actions[rows] = decoded[0]
+            stop_probs = np.zeros(b_size)
+            stop_probs[rows] = decoded[1]
+            memory.record_stop(stop_probs, active)
             if out.obj_logits is not None:
-                _record_grounding(grounding, batch, memory, active, decoded[2])
+                _record_grounding(grounding, batch, memory, rows, decoded[2])
 
             balance.append(out.balance_loss)
-            routing.append(_detach(out.routing))
+            routing.append(_detach(out.routing, rows, b_size))
             routing_active.append(torch.from_numpy(active.copy()))
 
             # training: forced stop at the goal (or without a label); the policy's own stop elsewhere = stay (DUET)
@@ -267,20 +292,21 @@ def _record_grounding(
     grounding: list[dict[str, tuple[str, tuple[float, float] | None]]],
     batch: ObservationBatch,
     memory: GraphMemory,
-    active: np.ndarray,
-    best: list[float],
+    rows: np.ndarray,
+    best: np.ndarray,
 ) -> None:
-    """Remember, per visited viewpoint, the object the policy grounded there (overwritten on revisit, as DUET)."""
+    """Remember, per visited viewpoint, the object the policy grounded there (overwritten on revisit, as DUET);
+    row i of ``batch`` / ``best`` is element ``rows[i]``."""
     current = memory.current_vps
-    for b in np.flatnonzero(active).tolist():
-        ids = batch.obj_ids[b]
+    for i, b in enumerate(rows.tolist()):
+        ids = batch.obj_ids[i]
         if not ids:
             continue
-        j = int(best[b])
+        j = int(best[i])
         if j >= len(ids):
             continue
         dirs = batch.obj_directions
-        direction = None if dirs is None else (float(dirs[b, j, 0]), float(dirs[b, j, 1]))
+        direction = None if dirs is None else (float(dirs[i, j, 0]), float(dirs[i, j, 1]))
         grounding[b][current[b]] = (ids[j], direction)
 
 

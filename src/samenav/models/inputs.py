@@ -33,6 +33,12 @@ class TextState:
     def cls(self) -> Tensor:
         return self.embeds[:, 0]
 
+    def select(self, index: Tensor) -> TextState:
+        """The rows ``index`` (the episodes still navigating), cached text keys / values included."""
+        embeds = self.embeds[index]
+        cache = {slot: (embeds, k[index], v[index]) for slot, (ctx, k, v) in self.cache.items() if ctx is self.embeds}
+        return TextState(embeds, self.mask[index], self.task_ids[index], cache)
+
 
 @dataclass
 class PanoramaInputs:

@@ -16,6 +16,7 @@ The environment comes from the datamodule (``NavResources``), see ``samenav.data
 
 from __future__ import annotations
 
+import functools
 import logging
 import math
 import random
@@ -49,6 +50,24 @@ def step_seed(seed: int, step: int, rank: int) -> int:
     return int(np.random.SeedSequence([int(seed), int(step), int(rank)]).generate_state(1)[0])
 
 
+SCHEDULES = ("constant", "linear", "cosine")
+
+
+def lr_factor(step: int, *, name: str, warmup_steps: int, total_steps: int, final: float = 0.0) -> float:
+    """Learning-rate multiplier at optimizer step ``step``: linear warmup over ``warmup_steps``, then constant,
+    or a linear / cosine decay to ``final`` x lr at ``total_steps`` (a run with a fixed budget learns most when
+    the rate reaches its floor as the budget ends: Li et al., "Budgeted training", ICLR 2020)."""
+    if name not in SCHEDULES:
+        raise ValueError(f"optim.schedule.name: unknown schedule {name!r}; valid: {', '.join(SCHEDULES)}")
+    if step < warmup_steps:
+        return (step + 1) / warmup_steps
+    if name == "constant":
+        return 1.0
+    progress = min(1.0, (step - warmup_steps) / max(1, total_steps - warmup_steps))
+    shape = 1.0 - progress if name == "linear" else 0.5 * (1.0 + math.cos(math.pi * progress))
+    return final + (1.0 - final) * shape
+
+
 def build_policy(model: Mapping[str, Any], moe: Mapping[str, Any] | None) -> torch.nn.Module:
     return instantiate(dict(model), moe=None if moe is None else dict(moe), _convert_="all")
 
@@ -60,7 +79,7 @@ class NavLightningModule(L.LightningModule):
         model: the ``model`` config node (``_target_`` SAMEPolicy and its sizes).
         moe: the ``moe`` config node (routing, position, experts, top-k, balance_coef).
         algo: ``teacher_weight``, ``sample_weight``, ``obj_weight`` (``conf/algo``).
-        optim: AdamW ``lr``, ``weight_decay``, ``betas``.
+        optim: AdamW ``lr``, ``weight_decay``, ``betas``; optional ``schedule`` (:func:`lr_factor`).
         tasks: per-task settings (``conf/task``): ``max_steps_train``, ``max_steps_eval``.
         seed: the run's seed (per-step reseeding).
         init_from: optional checkpoint to initialise the policy from (DUET / ScaleVLN / SAME / samenav).
@@ -150,20 +169,36 @@ class NavLightningModule(L.LightningModule):
             raise NonFiniteLossError(self.global_step, task, value, parts)
         n = len(batch)
         self.log("train/loss", loss.detach(), prog_bar=True, batch_size=n)
+        self.log("train/lr", self.trainer.optimizers[0].param_groups[0]["lr"], batch_size=n)
         for name, value in parts.items():
             self.log(f"train/{name}", value, batch_size=n)
         if task != "mix":
             self.log(f"train/{task}/loss", loss.detach(), batch_size=n)
         return loss
 
-    def configure_optimizers(self) -> torch.optim.Optimizer:
+    def configure_optimizers(self) -> Any:
         opt = self.hparams["optim"]
-        return torch.optim.AdamW(
+        optimizer = torch.optim.AdamW(
             self.policy.parameters(),
             lr=float(opt.get("lr", 1e-5)),
             weight_decay=float(opt.get("weight_decay", 0.0)),
             betas=tuple(opt.get("betas", (0.9, 0.999))),
         )
+        schedule = dict(opt.get("schedule") or {})
+        if schedule.get("name", "constant") == "constant" and not schedule.get("warmup_steps"):
+            return optimizer
+        total = schedule.get("total_steps") or self.trainer.max_steps
+        if not total or total < 0:
+            raise ValueError("optim.schedule needs optim.schedule.total_steps or a positive trainer.max_steps")
+        factor = functools.partial(
+            lr_factor,
+            name=schedule.get("name", "constant"),
+            warmup_steps=int(schedule.get("warmup_steps", 0)),
+            total_steps=int(total),
+            final=float(schedule.get("final", 0.0)),
+        )
+        scheduler = torch.optim.lr_scheduler.LambdaLR(optimizer, factor)
+        return {"optimizer": optimizer, "lr_scheduler": {"scheduler": scheduler, "interval": "step"}}
 
     # -- validation ------------------------------------------------------------------------------------------
     def on_validation_epoch_start(self) -> None:
@@ -215,4 +250,4 @@ class NavLightningModule(L.LightningModule):
         self._val_preds.clear()
 
 
-__all__ = ["NavLightningModule", "build_policy", "step_seed"]
+__all__ = ["SCHEDULES", "NavLightningModule", "build_policy", "lr_factor", "step_seed"]

@@ -1,0 +1,36 @@
+"""Learning-rate schedules: warmup, then constant or a decay that reaches its floor at the end of the budget."""
+
+from __future__ import annotations
+
+import itertools
+
+import pytest
+
+from samenav.train.module import lr_factor
+
+
+@pytest.mark.parametrize("name", ["constant", "linear", "cosine"])
+def test_warmup_rises_linearly_to_the_peak(name):
+    factors = [lr_factor(s, name=name, warmup_steps=4, total_steps=20) for s in range(5)]
+    assert factors == pytest.approx([0.25, 0.5, 0.75, 1.0, 1.0])
+
+
+def test_decays_reach_the_floor_at_the_last_step_and_stay_there():
+    for name in ("linear", "cosine"):
+        f = [lr_factor(s, name=name, warmup_steps=0, total_steps=10, final=0.1) for s in range(13)]
+        assert f[0] == pytest.approx(1.0) and f[10] == pytest.approx(0.1) and f[12] == pytest.approx(0.1)
+        assert all(a >= b for a, b in itertools.pairwise(f))  # never rises again
+    assert lr_factor(5, name="linear", warmup_steps=0, total_steps=10) == pytest.approx(0.5)
+    assert lr_factor(5, name="cosine", warmup_steps=0, total_steps=10) == pytest.approx(0.5)
+    assert lr_factor(2, name="cosine", warmup_steps=0, total_steps=10) > lr_factor(
+        2, name="linear", warmup_steps=0, total_steps=10
+    )
+
+
+def test_constant_without_warmup_is_one():
+    assert {lr_factor(s, name="constant", warmup_steps=0, total_steps=5) for s in range(8)} == {1.0}
+
+
+def test_an_unknown_schedule_is_named():
+    with pytest.raises(ValueError, match=r"optim.schedule.name: unknown schedule 'step'; valid: constant, linear"):
+        lr_factor(0, name="step", warmup_steps=0, total_steps=5)
