@@ -98,6 +98,16 @@ def test_claim_kinds_ties_means_and_missing() -> None:
     assert missing.holds is None and "no number for c" in missing.detail
 
 
+def test_a_claim_on_numbers_that_are_all_equal_is_undetermined() -> None:
+    """Untrained runs score 0 everywhere; "ties count" must not read that as the paper's claim holding."""
+    values = {"a": {"x/t/sr": 0.0, "x/t/spl": 0.0}, "b": {"x/t/sr": 0.0, "x/t/spl": 0.0}}
+    for kind in ("best", "worst"):
+        result = check_claim(Claim("a", kind, "a", ("x/t/sr", "x/t/spl")), values, ("a", "b"))
+        assert result.holds is None and result.verdict == "undetermined" and "same number" in result.detail
+    values["b"]["x/t/spl"] = -1.0  # one number differs: the tie on SR counts, a is best
+    assert check_claim(Claim("a", "best", "a", ("x/t/sr", "x/t/spl")), values, ("a", "b")).holds is True
+
+
 def test_output_shapes(specs, write_run, tmp_path: Path) -> None:
     spec = specs["data_mixture"]
     write_run("data_mixture", "r2r", 0, _metrics(spec, 10.0))

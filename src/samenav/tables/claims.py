@@ -2,7 +2,8 @@
 
 A claim is judged on means only; ``gap`` (how far the claimed row is ahead, in the metric's units, positive when the
 claim holds) lets a reader see whether it holds by a hair or clearly. A claim whose numbers are missing is
-``undetermined``, never ``holds``.
+``undetermined``, never ``holds``; so is one where every row has the same number on every key (an untrained smoke
+run scores 0 everywhere, and "ties count" must not turn that into agreement with the paper).
 """
 
 from __future__ import annotations
@@ -48,6 +49,7 @@ def check_claim(claim: Claim, values: Values, rows: tuple[str, ...]) -> ClaimRes
     per_key: tuple[str | None, ...] = (None,) if claim.reduce == "mean" else claim.keys
     gaps: list[float] = []
     missing: list[str] = []
+    all_equal = True
     for key in per_key:
         label = key or f"mean({', '.join(claim.keys)})"
         mine = _score(values, claim.row, claim.keys, key)
@@ -59,8 +61,11 @@ def check_claim(claim: Claim, values: Values, rows: tuple[str, ...]) -> ClaimRes
         # > 0 when the claim holds: ahead of every other row (best / better) or behind all of them (worst)
         gap = min(theirs.values()) - mine if claim.kind == "worst" else mine - max(theirs.values())
         gaps.append(gap - claim.margin)
+        all_equal = all_equal and all(s == mine for s in theirs.values())
     if missing:
         return ClaimResult(claim, None, None, "; ".join(missing))
+    if all_equal:
+        return ClaimResult(claim, None, 0.0, "every row has the same number: nothing to compare")
     worst_gap = min(gaps)
     holds = worst_gap > 0 if claim.strict else worst_gap >= 0
     tie = "" if claim.strict else " (ties count)"
