@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from samenav.tables.reproduce import output_overrides, parse_options, plan, split_list
+from samenav.tables.reproduce import output_overrides, paper_order, parse_options, plan, split_list
 from samenav.tables.spec import TableSpec
 
 
@@ -127,3 +127,10 @@ def test_stopping_reproduce_stops_its_training_jobs(tmp_path: Path, jobs: int) -
     for child in children:
         with pytest.raises(ProcessLookupError):
             os.kill(child, 0)  # gone, and reaped
+
+
+def test_tables_are_listed_in_the_papers_order(specs: dict[str, TableSpec]) -> None:
+    order = paper_order(specs)
+    numbers = [int(specs[t].title.split(":")[0].split()[1]) for t in order if specs[t].title.startswith("Table ")]
+    assert sorted(order) == sorted(specs) and numbers == sorted(numbers) and numbers[0] == 1
+    assert not specs[order[-1]].title.startswith("Table ")  # the supplementary table comes last

@@ -17,6 +17,7 @@ from pathlib import Path
 
 import pytest
 
+from samenav.tables.reproduce import paper_order
 from samenav.tables.spec import TableSpec, run_rows, source
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -117,6 +118,9 @@ def test_smoke_tables_from_real_runs(specs: dict[str, TableSpec], tiny_world: Pa
     again = _reproduce(*common, "only=[moe_routing/same]", "tables=[moe_routing]", timeout=300)
     assert again.returncode == 0, again.stdout + again.stderr
     assert "0 run(s) to do, 1 reused" in again.stdout and metrics.stat().st_mtime_ns == stamp  # resumable
+    index = (out / "README.md").read_text()  # rewritten by a one-table invocation: every table keeps its line
+    assert [t for t in paper_order(specs) if f"]({t}.md)" in index] == paper_order(specs)
+    assert index.index("](balance.md)") > index.index("](moe_routing.md)")  # the paper's order: Table 7 after Table 2
 
 
 @pytest.mark.slow

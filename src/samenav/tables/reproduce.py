@@ -35,13 +35,14 @@ import json
 import math
 import os
 import platform
+import re
 import shlex
 import signal
 import subprocess
 import sys
 import threading
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field, fields
 from datetime import UTC, datetime
@@ -442,6 +443,16 @@ def total_run_time(tables: Sequence[TableResult]) -> float:
     return math.fsum(seen.values())
 
 
+def paper_order(specs: Mapping[str, TableSpec]) -> list[str]:
+    """Table ids in the paper's order ("Table 1" ... "Table 7"), untitled / supplementary tables last."""
+
+    def number(t: str) -> tuple[int, str]:
+        m = re.match(r"Table (\d+)", specs[t].title)
+        return (int(m.group(1)) if m else 1000, t)
+
+    return sorted(specs, key=number)
+
+
 def write_index(
     tables: Sequence[TableResult], opts: Options, elapsed_s: float, path: Path, command: str | None = None
 ) -> Path:
@@ -506,12 +517,14 @@ def reproduce(opts: Options, log: Callable[[str], None] = print, command: str | 
         summary.ran = run_jobs(todo, opts, log)
     selected = opts.tables or tuple(specs)
     out_dir = opts.results_dir / opts.profile
+    collected = {t: collect_table(specs[t], opts.runs_dir, opts.profile, opts.seeds) for t in paper_order(specs)}
     for t in selected:
-        table = collect_table(specs[t], opts.runs_dir, opts.profile, opts.seeds)
-        summary.tables.append(table)
-        summary.written += write_table(table, out_dir)
+        summary.tables.append(collected[t])
+        summary.written += write_table(collected[t], out_dir)
     summary.written += write_routing_figures(specs, selected, opts, log)
-    summary.written.append(write_index(summary.tables, opts, time.time() - t0, out_dir / "README.md", command))
+    # the index lists every table (those not selected this time keep their line, read from the runs on disk)
+    index = write_index(list(collected.values()), opts, time.time() - t0, out_dir / "README.md", command)
+    summary.written.append(index)
     log(f"reproduce: wrote {len(summary.written)} files under {out_dir} in {format_duration(time.time() - t0)}")
     for f in summary.failed:
         log(f"  FAILED {f['table']}/{f['row']}/seed{f['seed']}: {(f.get('reason') or '').splitlines()[0]}")
