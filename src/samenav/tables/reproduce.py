@@ -238,15 +238,24 @@ def _clean_tail(text: str, lines: int = _TAIL_LINES) -> str:
     return "\n".join(kept[-lines:])
 
 
+CODE_PATHS = ("src", "conf", "pyproject.toml")  # what decides a run's numbers (experiments/ holds results)
+
+
 @functools.cache
 def code_version() -> str | None:
-    """``git describe`` of the checkout the jobs ran from (``-dirty`` with uncommitted changes); None outside git."""
+    """``git describe`` of the checkout the jobs ran from, ``-dirty`` with uncommitted changes to the code or configs
+    (not to results: the tables this command writes must not mark their own index dirty); None outside git."""
+
+    def git(*args: str) -> str:
+        out = subprocess.run(["git", *args], cwd=ROOT, capture_output=True, text=True, timeout=10, check=False)
+        return out.stdout.strip() if out.returncode == 0 else ""
+
     try:
-        out = subprocess.run(["git", "describe", "--always", "--dirty"], cwd=ROOT, capture_output=True, text=True,
-                             timeout=10, check=False)  # fmt: skip
+        describe = git("describe", "--always")
+        changed = git("status", "--porcelain", "--", *CODE_PATHS)
     except (OSError, subprocess.SubprocessError):
         return None
-    return out.stdout.strip() or None
+    return (describe + "-dirty" * bool(changed)) if describe else None
 
 
 def _record(job: Job, status: str, started: float, **extra: Any) -> dict[str, Any]:
