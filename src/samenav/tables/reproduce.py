@@ -484,8 +484,10 @@ def write_index(
         st = [rr.status for rr in t.rows if rr.status != "paper"]
         held = sum(c.holds is True for c in t.claims)
         done = st.count("done") + st.count("partial")
+        written = (path.parent / f"{t.spec.id}.md").exists()  # a table never rendered for this profile: no link
+        title = f"[{t.spec.title}]({t.spec.id}.md)" if written else f"{t.spec.title} (not rendered)"
         lines.append(
-            f"| [{t.spec.title}]({t.spec.id}.md) | {done}/{len(st)} | {st.count('failed')} | {st.count('missing')} | "
+            f"| {title} | {done}/{len(st)} | {st.count('failed')} | {st.count('missing')} | "
             f"{held}/{len(t.claims)} | {format_duration(t.wall_time_s)} |"
         )
     path.parent.mkdir(parents=True, exist_ok=True)
