@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import contextlib
 from collections.abc import Callable, Iterator, Mapping, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from types import MappingProxyType
 from typing import TYPE_CHECKING, Literal, Protocol
 
@@ -103,13 +103,12 @@ def max_steps_for(episodes: Sequence[Episode], train: bool) -> np.ndarray:
 def _detach(routing: Mapping[str, RoutingInfo], rows: np.ndarray, b_size: int) -> dict[str, RoutingInfo]:
     """Detached routing decisions scattered back to the whole batch (``rows`` were computed; the other rows are
     zeros, marked inactive by ``routing_active``), so that per-step statistics index elements, not rows."""
-    if len(rows) == b_size:
-        return {k: replace(v, probs=v.probs.detach(), topk_idx=v.topk_idx.detach(),
-                           topk_weight=v.topk_weight.detach()) for k, v in routing.items()}  # fmt: skip
     index = torch.from_numpy(rows)
 
     def scatter(x: Tensor) -> Tensor:
         x = x.detach()
+        if len(rows) == b_size:  # every episode still navigating: rows are elements already
+            return x
         per_row = x.reshape(len(rows), -1, *x.shape[1:])  # (A, tokens, ...): tokens = 1 unless token routing
         out = per_row.new_zeros(b_size, *per_row.shape[1:])
         out[index.to(x.device)] = per_row

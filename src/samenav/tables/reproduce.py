@@ -255,7 +255,9 @@ def code_version() -> str | None:
         changed = git("status", "--porcelain", "--", *CODE_PATHS)
     except (OSError, subprocess.SubprocessError):
         return None
-    return (describe + "-dirty" * bool(changed)) if describe else None
+    if not describe:
+        return None
+    return f"{describe}-dirty" if changed else describe
 
 
 def _record(job: Job, status: str, started: float, **extra: Any) -> dict[str, Any]:
