@@ -31,6 +31,7 @@ optim:
     name: constant          # constant | linear | cosine (decay to final x lr at total_steps)
     warmup_steps: 0         # linear warmup from lr / warmup_steps
     total_steps: null       # null = trainer.max_steps
+    decay_steps: null       # null = decay from the end of warmup; N = hold the peak, decay over the last N steps
     final: 0.0
   weight_decay: 0.01
   betas: [0.9, 0.999]

@@ -27,6 +27,16 @@ def test_decays_reach_the_floor_at_the_last_step_and_stay_there():
     )
 
 
+@pytest.mark.parametrize("name", ["linear", "cosine"])
+def test_decay_steps_hold_the_peak_then_decay_over_the_last_steps(name):
+    f = [lr_factor(s, name=name, warmup_steps=2, total_steps=10, final=0.2, decay_steps=4) for s in range(12)]
+    assert f[:2] == pytest.approx([0.5, 1.0]) and f[2:7] == pytest.approx([1.0] * 5)  # warmup, then the peak held
+    assert f[7] < 1.0 and f[10] == pytest.approx(0.2) and f[11] == pytest.approx(0.2)
+    assert all(a >= b for a, b in itertools.pairwise(f[1:]))
+    long = [lr_factor(s, name=name, warmup_steps=2, total_steps=10, decay_steps=50) for s in range(11)]
+    assert long == [lr_factor(s, name=name, warmup_steps=2, total_steps=10) for s in range(11)]  # never before warmup
+
+
 def test_constant_without_warmup_is_one():
     assert {lr_factor(s, name="constant", warmup_steps=0, total_steps=5) for s in range(8)} == {1.0}
 

@@ -53,17 +53,22 @@ def step_seed(seed: int, step: int, rank: int) -> int:
 SCHEDULES = ("constant", "linear", "cosine")
 
 
-def lr_factor(step: int, *, name: str, warmup_steps: int, total_steps: int, final: float = 0.0) -> float:
+def lr_factor(step: int, *, name: str, warmup_steps: int, total_steps: int, final: float = 0.0,
+              decay_steps: int | None = None) -> float:  # fmt: skip
     """Learning-rate multiplier at optimizer step ``step``: linear warmup over ``warmup_steps``, then constant,
     or a linear / cosine decay to ``final`` x lr at ``total_steps`` (a run with a fixed budget learns most when
-    the rate reaches its floor as the budget ends: Li et al., "Budgeted training", ICLR 2020)."""
+    the rate reaches its floor as the budget ends: Li et al., "Budgeted training", ICLR 2020).
+
+    ``decay_steps`` = N holds the peak and decays over the last N steps only (warmup-stable-decay), so a short
+    run keeps its full rate for most of the budget; ``None`` decays from the end of warmup."""
     if name not in SCHEDULES:
         raise ValueError(f"optim.schedule.name: unknown schedule {name!r}; valid: {', '.join(SCHEDULES)}")
     if step < warmup_steps:
         return (step + 1) / warmup_steps
     if name == "constant":
         return 1.0
-    progress = min(1.0, (step - warmup_steps) / max(1, total_steps - warmup_steps))
+    start = warmup_steps if decay_steps is None else max(warmup_steps, total_steps - decay_steps)
+    progress = min(1.0, max(0, step - start) / max(1, total_steps - start))
     shape = 1.0 - progress if name == "linear" else 0.5 * (1.0 + math.cos(math.pi * progress))
     return final + (1.0 - final) * shape
 
@@ -196,6 +201,7 @@ class NavLightningModule(L.LightningModule):
             warmup_steps=int(schedule.get("warmup_steps", 0)),
             total_steps=int(total),
             final=float(schedule.get("final", 0.0)),
+            decay_steps=None if schedule.get("decay_steps") is None else int(schedule["decay_steps"]),
         )
         scheduler = torch.optim.lr_scheduler.LambdaLR(optimizer, factor)
         return {"optimizer": optimizer, "lr_scheduler": {"scheduler": scheduler, "interval": "step"}}
