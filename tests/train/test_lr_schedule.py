@@ -41,6 +41,12 @@ def test_constant_without_warmup_is_one():
     assert {lr_factor(s, name="constant", warmup_steps=0, total_steps=5) for s in range(8)} == {1.0}
 
 
+@pytest.mark.parametrize(("name", "decay_steps"), [("constant", 100), ("linear", 0), ("cosine", -5)])
+def test_decay_steps_without_a_decay_are_refused(name, decay_steps):
+    with pytest.raises(ValueError, match=rf"optim.schedule.decay_steps={decay_steps} needs .* got name='{name}'"):
+        lr_factor(0, name=name, warmup_steps=0, total_steps=10, decay_steps=decay_steps)
+
+
 def test_an_unknown_schedule_is_named():
     with pytest.raises(ValueError, match=r"optim.schedule.name: unknown schedule 'step'; valid: constant, linear"):
         lr_factor(0, name="step", warmup_steps=0, total_steps=5)

@@ -63,6 +63,9 @@ def lr_factor(step: int, *, name: str, warmup_steps: int, total_steps: int, fina
     run keeps its full rate for most of the budget; ``None`` decays from the end of warmup."""
     if name not in SCHEDULES:
         raise ValueError(f"optim.schedule.name: unknown schedule {name!r}; valid: {', '.join(SCHEDULES)}")
+    if decay_steps is not None and (name == "constant" or decay_steps < 1):
+        raise ValueError(f"optim.schedule.decay_steps={decay_steps} needs a positive number of steps and a decaying "
+                         f"schedule (linear or cosine), got name={name!r}")  # fmt: skip
     if step < warmup_steps:
         return (step + 1) / warmup_steps
     if name == "constant":
@@ -190,7 +193,8 @@ class NavLightningModule(L.LightningModule):
             betas=tuple(opt.get("betas", (0.9, 0.999))),
         )
         schedule = dict(opt.get("schedule") or {})
-        if schedule.get("name", "constant") == "constant" and not schedule.get("warmup_steps"):
+        plain = not schedule.get("warmup_steps") and schedule.get("decay_steps") is None
+        if schedule.get("name", "constant") == "constant" and plain:
             return optimizer
         total = schedule.get("total_steps") or self.trainer.max_steps
         if not total or total < 0:
