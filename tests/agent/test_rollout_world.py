@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 import torch
 
-from samenav.agent.rollout import max_steps_for, rollout
+from samenav.agent.expert import IGNORE_INDEX
+from samenav.agent.rollout import grounding_loss, max_steps_for, rollout
 from samenav.data.layout import DataLayout
 from samenav.data.readers import read_episodes
 from samenav.metrics.evaluate import evaluate
@@ -80,6 +81,34 @@ def test_object_grounding_is_supervised_and_predicted(world, policy, task):
     out = rollout(policy, env, eps, mode="teacher", max_steps=max(len(e.path) for e in eps))
     assert torch.isfinite(out.obj_loss) and out.obj_loss > 0
     assert all(obj is not None for obj in out.pred_obj_ids)  # every episode ends where objects are visible
+
+
+@pytest.mark.parametrize("task", OBJECT_TASKS)
+def test_a_step_without_a_target_object_still_gives_the_grounding_head_a_gradient(world, task):
+    """Under DDP every rank must give every parameter a gradient at every step. When no episode of a rank's shard
+    stands where its target object is visible (here a one-step budget ends each rollout at its start), the object
+    loss is zero, yet the grounding head gets a zero gradient: otherwise the other rank's all-reduce of it waits
+    forever (the hang of mixed seven-task batches at step 157)."""
+    _, _, env = world
+    torch.manual_seed(0)
+    policy = build_policy("tiny", img_feat_dim=env.views.feature_dim).train()
+    eps = [e for e in episodes(world, task, split="train", n=40) if e.start_vp not in e.goal_vps][:4]
+    assert eps
+    out = rollout(policy, env, eps, mode="teacher", max_steps=1)
+    assert out.obj_loss.item() == 0.0
+    (out.nav_loss + out.obj_loss + out.balance_loss).backward()
+    assert [n for n, p in policy.named_parameters() if p.grad is None] == []
+    assert all(p.grad.abs().sum() == 0 for p in policy.obj_head.parameters())
+
+
+def test_grounding_loss_is_the_cross_entropy_of_the_rows_with_a_target():
+    logits = torch.tensor([[2.0, 0.5, float("-inf")], [float("-inf")] * 3, [0.1, 0.2, 0.3]], requires_grad=True)
+    targets = np.array([0, IGNORE_INDEX, 2])
+    loss = grounding_loss(logits, targets)
+    expected = torch.nn.functional.cross_entropy(logits[[0, 2]].detach(), torch.tensor([0, 2]), reduction="sum")
+    assert loss.item() == pytest.approx(expected.item())
+    loss.backward()
+    assert torch.isfinite(logits.grad).all() and logits.grad[1].abs().sum() == 0  # a row without objects: no NaN
 
 
 @pytest.mark.parametrize("task", TASKS)

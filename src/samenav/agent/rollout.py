@@ -136,6 +136,21 @@ def _object_targets(batch: ObservationBatch, episodes: Sequence[Episode], width:
     return targets
 
 
+def grounding_loss(obj_logits: Tensor, targets: np.ndarray) -> Tensor:
+    """Summed CE of the rows that have a target object (``targets`` != ignore).
+
+    A step whose rows have none still returns a zero connected to ``obj_logits``: the grounding head then gets a
+    (zero) gradient wherever object tokens were scored. Otherwise a DDP rank whose shard of a mixed batch reached no
+    target object would skip the head's gradient while the other rank all-reduces it, and both would wait forever.
+    """
+    rows = np.flatnonzero(targets != IGNORE_INDEX)
+    if len(rows) == 0:
+        return torch.where(obj_logits.isfinite(), obj_logits, 0.0).sum() * 0.0
+    index = torch.from_numpy(rows).to(obj_logits.device)
+    target = torch.from_numpy(targets[rows]).to(obj_logits.device)
+    return F.cross_entropy(obj_logits.index_select(0, index), target, reduction="sum")
+
+
 def rollout(
     policy: Policy,
     env: NavBatchEnv,
@@ -220,11 +235,7 @@ def rollout(
                 num_labels += int((labels != IGNORE_INDEX).sum())
                 if out.obj_logits is not None:
                     obj_t = _object_targets(batch, [episodes[b] for b in rows.tolist()], out.obj_logits.shape[1])
-                    if (obj_t != IGNORE_INDEX).any():
-                        obj_target = torch.from_numpy(obj_t).to(device)
-                        obj_loss = obj_loss + F.cross_entropy(
-                            out.obj_logits, obj_target, ignore_index=IGNORE_INDEX, reduction="sum"
-                        )
+                    obj_loss = obj_loss + grounding_loss(out.obj_logits, obj_t)
 
             probs = torch.softmax(logits.detach().float(), 1)
             if mode == "teacher":
