@@ -4,6 +4,11 @@ Run directories are ``<runs_root>/<profile>/<table>/<row>/seed<N>/``. A run coun
 ``metrics.json`` (written by ``python -m samenav.train``) exists and does not record a failure; ``run.json`` (written
 by ``reproduce``) records the command, exit status, wall time and, for a failed run, the reason. Nothing here invents
 a number: a cell without a run says so.
+
+Run folders (checkpoints, logs) stay on the machine that trained them; the table JSON files under
+``experiments/results/<profile>/`` are what gets committed. A (row, seed) whose run folder is absent but which such a
+file records as finished is read from that record (:func:`recorded_runs`), so re-rendering on another checkout never
+drops a row that was already measured.
 """
 
 from __future__ import annotations
@@ -11,7 +16,7 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -94,6 +99,11 @@ class SeedRun:
     def wall_time_s(self) -> float | None:
         return wall_time(self.info, self.record)
 
+    @property
+    def recorded_in(self) -> str | None:
+        """The results file this run was read from when its run folder is absent; None for a run read from disk."""
+        return self.record.get("recorded_in")
+
 
 def read_run(path: Path, seed: int) -> SeedRun:
     """Read one run directory.
@@ -124,6 +134,85 @@ def read_run(path: Path, seed: int) -> SeedRun:
     if record.get("status") == "failed":
         return SeedRun(seed, path, "failed", record=record, reason=str(record.get("reason") or "failed"))
     return SeedRun(seed, path, "missing", record=record)
+
+
+Recorded = Mapping[tuple[str, str, int], SeedRun]  # (table, row, seed) of a run row -> its recorded run
+
+
+def _results_error(path: Path, what: str) -> ValueError:
+    return ValueError(f"{path}: {what}; fix the file or move it away (it is rewritten from the runs on disk)")
+
+
+def _read_results(path: Path) -> dict[str, Any]:
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as e:
+        raise _results_error(path, f"unreadable results file ({e})") from e
+    if not isinstance(data, dict) or not isinstance(data.get("rows"), list):
+        raise _results_error(path, "expected a table's JSON object with a 'rows' list")
+    return data
+
+
+def recorded_runs(
+    results_dir: Path, specs: Mapping[str, TableSpec], runs_root: Path, profile: str
+) -> dict[tuple[str, str, int], SeedRun]:
+    """Runs recorded in ``results_dir/<table>.json`` files (finished, or failed with the reason), keyed by
+    (table, row, seed) of the run row.
+
+    A run counts only as its own table records it (a row's overrides there must still be the spec's: a changed row
+    is not the row that was measured); tables that reuse the row add the metrics of their own columns. A seed's value
+    of a cell is ``values[i]`` for the i-th seed of ``seeds_done`` (how :func:`collect_table` writes them); the row's
+    mean wall time stands for each of its seeds.
+    """
+    found: dict[tuple[str, str, int], SeedRun] = {}
+    extra: list[tuple[tuple[str, str, int], dict[str, float]]] = []
+    for table_id, spec in specs.items():
+        path = Path(results_dir) / f"{table_id}.json"
+        if not path.is_file():
+            continue
+        by_id = {r.id: r for r in spec.rows}
+        for entry in _read_results(path)["rows"]:
+            try:
+                rid, seeds, cells = entry["id"], [int(s) for s in entry["seeds_done"]], entry["cells"]
+                row = by_id.get(rid)
+                src = None if row is None else source(spec, row)
+                if src is None or entry["source"] != "/".join(src) or list(entry["overrides"]) != list(row.overrides):
+                    continue
+                per_seed: list[dict[str, float]] = [{} for _ in seeds]
+                for key, cell in cells.items():
+                    values = cell["values"]
+                    if len(values) == len(seeds):  # otherwise which seed lacks the key is not recorded
+                        for m, v in zip(per_seed, values):
+                            m[key] = float(v)
+                wall = entry.get("wall_time_s")
+                failures = {int(k): str(v) for k, v in entry.get("failures", {}).items()}
+            except (KeyError, TypeError, ValueError) as e:
+                raise _results_error(path, f"row {entry.get('id', '?')!r}: malformed ({type(e).__name__}: {e})") from e
+            own = src == (table_id, rid)
+            for seed, metrics in zip(seeds, per_seed):
+                if own:
+                    found[(*src, seed)] = SeedRun(seed, run_dir(runs_root, profile, *src, seed), "done", metrics,
+                                                  record={"recorded_in": str(path), "wall_time_s": wall})  # fmt: skip
+                else:
+                    extra.append(((*src, seed), metrics))
+            for seed, reason in failures.items() if own else ():
+                record = {"recorded_in": str(path), "status": "failed", "reason": reason}
+                found[(*src, seed)] = SeedRun(seed, run_dir(runs_root, profile, *src, seed), "failed",
+                                              record=record, reason=reason)  # fmt: skip
+    for key, metrics in extra:
+        if key in found and found[key].status == "done":
+            found[key] = replace(found[key], metrics={**metrics, **found[key].metrics})
+    return found
+
+
+def find_run(
+    runs_root: Path, profile: str, src: tuple[str, str], seed: int, recorded: Recorded | None = None
+) -> SeedRun:
+    """The run of ``src`` at ``seed``: its run folder, or its record where the folder is absent (or empty)."""
+    path = run_dir(runs_root, profile, *src, seed)
+    if recorded and (*src, seed) in recorded and not (path.is_dir() and any(path.iterdir())):
+        return recorded[(*src, seed)]
+    return read_run(path, seed)
 
 
 def mean_std(values: Sequence[float]) -> tuple[float, float | None]:
@@ -236,12 +325,15 @@ def _cells(spec: TableSpec, row: Row, runs: Sequence[SeedRun]) -> tuple[Cell, ..
     return tuple(cells)
 
 
-def collect_table(spec: TableSpec, runs_root: Path, profile: str, seeds: Sequence[int]) -> TableResult:
-    """Read every row's runs for ``seeds`` and judge the claims on our means and on the paper's numbers."""
+def collect_table(
+    spec: TableSpec, runs_root: Path, profile: str, seeds: Sequence[int], recorded: Recorded | None = None
+) -> TableResult:
+    """Read every row's runs for ``seeds`` (run folders, else ``recorded``) and judge the claims on our means and on
+    the paper's numbers."""
     rows = []
     for row in spec.rows:
         src = source(spec, row)
-        runs = () if src is None else tuple(read_run(run_dir(runs_root, profile, *src, s), s) for s in seeds)
+        runs = () if src is None else tuple(find_run(runs_root, profile, src, s, recorded) for s in seeds)
         rows.append(RowResult(row, _row_status(row, runs), src, runs, _cells(spec, row, runs)))
     ranked = tuple(r.id for r in spec.rows if not r.paper_only)
     ours = {rr.row.id: {c.key: c.mean for c in rr.cells} for rr in rows}

@@ -93,6 +93,16 @@ def _pending(table: TableResult) -> dict[str, str]:
     return {c.key: c.note for rr in table.rows for c in rr.cells if c.status == "pending" and c.note}
 
 
+def _recorded(table: TableResult) -> list[str]:
+    """One note naming the rows read from the results files of an earlier collection, not from run folders here."""
+    rows = [f"{rr.row.label.strip()} (seed {', '.join(str(r.seed) for r in rr.runs if r.recorded_in)})"
+            for rr in table.rows if any(r.recorded_in for r in rr.runs)]  # fmt: skip
+    if not rows:
+        return []
+    return [f"read from the results files of an earlier collection (their run folders are not on this machine): "
+            f"{'; '.join(rows)}"]  # fmt: skip
+
+
 def to_markdown(table: TableResult) -> str:
     """The table as GitHub Markdown (group labels over their first column), then claims, failures and notes."""
     spec = table.spec
@@ -133,6 +143,7 @@ def to_markdown(table: TableResult) -> str:
     pending = _pending(table)
     notes = [*spec.notes, *(f"not yet available — `{k}`: {why}" for k, why in pending.items())]
     notes += [f"{rr.row.label.strip()}: {rr.row.note}" for rr in table.rows if rr.row.note]
+    notes += _recorded(table)
     if notes:
         lines += ["", "## Notes", "", *(f"- {n}" for n in notes)]
     return "\n".join(lines) + "\n"

@@ -2,7 +2,10 @@
 
 Runs what is missing for the paper's tables, then writes every table. Resumable: a (row, seed) whose
 ``experiments/runs/<profile>/<table>/<row>/seed<N>/metrics.json`` is finished is reused, so a killed sweep
-continues where it stopped. Each missing run is one training job::
+continues where it stopped. Run folders are not committed; the tables are. A (row, seed) without a run folder is
+trained, but while it is not, the tables keep the numbers ``experiments/results/<profile>/<table>.json`` already
+records for it (``collect_only=true`` on a fresh checkout re-renders the committed tables; nothing measured is
+dropped). Each missing run is one training job::
 
     python -m samenav.train profile=P seed=S +experiment=<table's experiment> <row overrides> hydra.run.dir=<run dir>
 
@@ -51,7 +54,7 @@ from pathlib import Path
 from typing import IO, Any
 
 from samenav.tables import figures
-from samenav.tables.collect import RUN_FILE, TableResult, collect_table, read_run, run_dir
+from samenav.tables.collect import RUN_FILE, TableResult, collect_table, read_run, recorded_runs, run_dir
 from samenav.tables.render import format_duration, to_json_text, to_latex, to_markdown
 from samenav.tables.spec import Row, TableSpec, load_specs, source
 
@@ -519,6 +522,11 @@ def reproduce(opts: Options, log: Callable[[str], None] = print, command: str | 
         from samenav.tables.imports import import_multirun
 
         import_multirun(opts.import_from, specs, opts.runs_dir, log)
+    out_dir = opts.results_dir / opts.profile
+    try:  # read before any training, so a damaged results file stops us before hours of runs, not after
+        recorded = recorded_runs(out_dir, specs, opts.runs_dir, opts.profile)
+    except ValueError as e:
+        raise SystemExit(f"reproduce: {e}") from e
     todo, done = plan(specs, opts)
     summary = Summary(reused=len(done))
     log(f"reproduce: profile {opts.profile}, seeds {list(opts.seeds)}: {len(todo)} run(s) to do, {len(done)} reused")
@@ -529,8 +537,11 @@ def reproduce(opts: Options, log: Callable[[str], None] = print, command: str | 
     if not opts.collect_only and todo:
         summary.ran = run_jobs(todo, opts, log)
     selected = opts.tables or tuple(specs)
-    out_dir = opts.results_dir / opts.profile
-    collected = {t: collect_table(specs[t], opts.runs_dir, opts.profile, opts.seeds) for t in paper_order(specs)}
+    collect = functools.partial(collect_table, runs_root=opts.runs_dir, profile=opts.profile, seeds=opts.seeds)
+    collected = {t: collect(specs[t], recorded=recorded) for t in paper_order(specs)}
+    kept = {r.path for t in collected.values() for rr in t.rows for r in rr.runs if r.recorded_in}
+    if kept:
+        log(f"reproduce: {len(kept)} run(s) read from {out_dir}/*.json (their run folders are absent)")
     for t in selected:
         summary.tables.append(collected[t])
         summary.written += write_table(collected[t], out_dir)
