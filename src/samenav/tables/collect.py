@@ -7,8 +7,8 @@ a number: a cell without a run says so.
 
 Run folders (checkpoints, logs) stay on the machine that trained them; the table JSON files under
 ``experiments/results/<profile>/`` are what gets committed. A (row, seed) whose run folder is absent but which such a
-file records as finished is read from that record (:func:`recorded_runs`), so re-rendering on another checkout never
-drops a row that was already measured.
+file records (finished, or failed with its reason) is read from that record (:func:`recorded_runs`), so re-rendering
+on another checkout never drops a row that was already measured.
 """
 
 from __future__ import annotations
@@ -159,10 +159,10 @@ def recorded_runs(
     """Runs recorded in ``results_dir/<table>.json`` files (finished, or failed with the reason), keyed by
     (table, row, seed) of the run row.
 
-    A run counts only as its own table records it (a row's overrides there must still be the spec's: a changed row
-    is not the row that was measured); tables that reuse the row add the metrics of their own columns. A seed's value
-    of a cell is ``values[i]`` for the i-th seed of ``seeds_done`` (how :func:`collect_table` writes them); the row's
-    mean wall time stands for each of its seeds.
+    A run is taken from its own table's file, and only while the overrides recorded there are still the spec's (a
+    changed row is not the row that was measured); tables that reuse the row add the metrics of their own columns.
+    A seed's value of a cell is ``values[i]`` for the i-th seed of ``seeds_done`` (how :func:`collect_table` writes
+    them); the row's mean wall time stands for each of its seeds.
     """
     found: dict[tuple[str, str, int], SeedRun] = {}
     extra: list[tuple[tuple[str, str, int], dict[str, float]]] = []
