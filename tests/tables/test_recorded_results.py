@@ -47,7 +47,7 @@ def test_rows_without_run_folders_keep_their_recorded_numbers(specs, recorded: P
     assert set(runs) == {(t, r, s) for t, r in rows for s in (0, 1)} | {("balance", "lambda_1_0", 0)}
     assert runs["balance", "lambda_1_0", 0].status == "failed"
     after = collect_table(specs["balance"], tmp_path / "runs", "smoke", (0, 1), runs)
-    assert to_json(after)["rows"] == to_json(before)["rows"]  # cells, seeds, wall times, sources; failed stays out
+    assert to_json(after)["rows"] == to_json(before)["rows"]  # cells, seeds, failures, wall times, sources
     assert [c.holds for c in after.claims] == [c.holds for c in before.claims]
     assert after.wall_time_s == before.wall_time_s == 240.0
     assert {rr.row.id: rr.status for rr in after.rows} == {

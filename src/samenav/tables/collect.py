@@ -153,9 +153,7 @@ def _read_results(path: Path) -> dict[str, Any]:
     return data
 
 
-def recorded_runs(
-    results_dir: Path, specs: Mapping[str, TableSpec], runs_root: Path, profile: str
-) -> dict[tuple[str, str, int], SeedRun]:
+def recorded_runs(results_dir: Path, specs: Mapping[str, TableSpec], runs_root: Path, profile: str) -> Recorded:
     """Runs recorded in ``results_dir/<table>.json`` files (finished, or failed with the reason), keyed by
     (table, row, seed) of the run row.
 
@@ -164,7 +162,7 @@ def recorded_runs(
     A seed's value of a cell is ``values[i]`` for the i-th seed of ``seeds_done`` (how :func:`collect_table` writes
     them); the row's mean wall time stands for each of its seeds.
     """
-    found: dict[tuple[str, str, int], SeedRun] = {}
+    found: dict[tuple[str, str, int], SeedRun] = {}  # the Recorded mapping being built
     extra: list[tuple[tuple[str, str, int], dict[str, float]]] = []
     for table_id, spec in specs.items():
         path = Path(results_dir) / f"{table_id}.json"
@@ -188,14 +186,14 @@ def recorded_runs(
                 failures = {int(k): str(v) for k, v in entry.get("failures", {}).items()}
             except (KeyError, TypeError, ValueError) as e:
                 raise _results_error(path, f"row {entry.get('id', '?')!r}: malformed ({type(e).__name__}: {e})") from e
-            own = src == (table_id, rid)
+            if src != (table_id, rid):  # a reusing table: only its own columns' metrics
+                extra += [((*src, seed), metrics) for seed, metrics in zip(seeds, per_seed)]
+                continue
             for seed, metrics in zip(seeds, per_seed):
-                if own:
-                    found[(*src, seed)] = SeedRun(seed, run_dir(runs_root, profile, *src, seed), "done", metrics,
-                                                  record={"recorded_in": str(path), "wall_time_s": wall})  # fmt: skip
-                else:
-                    extra.append(((*src, seed), metrics))
-            for seed, reason in failures.items() if own else ():
+                record = {"recorded_in": str(path), "wall_time_s": wall}
+                found[(*src, seed)] = SeedRun(seed, run_dir(runs_root, profile, *src, seed), "done", metrics,
+                                              record=record)  # fmt: skip
+            for seed, reason in failures.items():
                 record = {"recorded_in": str(path), "status": "failed", "reason": reason}
                 found[(*src, seed)] = SeedRun(seed, run_dir(runs_root, profile, *src, seed), "failed",
                                               record=record, reason=reason)  # fmt: skip

@@ -537,8 +537,8 @@ def reproduce(opts: Options, log: Callable[[str], None] = print, command: str | 
     if not opts.collect_only and todo:
         summary.ran = run_jobs(todo, opts, log)
     selected = opts.tables or tuple(specs)
-    collect = functools.partial(collect_table, runs_root=opts.runs_dir, profile=opts.profile, seeds=opts.seeds)
-    collected = {t: collect(specs[t], recorded=recorded) for t in paper_order(specs)}
+    collected = {t: collect_table(specs[t], opts.runs_dir, opts.profile, opts.seeds, recorded)
+                 for t in paper_order(specs)}  # fmt: skip
     kept = {r.path for t in collected.values() for rr in t.rows for r in rr.runs if r.recorded_in}
     if kept:
         log(f"reproduce: {len(kept)} run(s) read from {out_dir}/*.json (their run folders are absent)")
