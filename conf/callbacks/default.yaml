@@ -20,3 +20,6 @@ routing:
 progress:
   _target_: lightning.pytorch.callbacks.TQDMProgressBar
   refresh_rate: 1
+compute:
+  _target_: samenav.train.callbacks.ComputeSettings
+  matmul_precision: ${matmul_precision}   # again on every DDP rank (spawned ranks inherit no torch settings)

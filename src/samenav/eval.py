@@ -60,14 +60,14 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
     """Evaluate as configured; returns what ``metrics.json`` holds."""
     from samenav.train.evaluate import evaluate_policy
     from samenav.train.results import read_metrics, write_metrics
-    from samenav.train.run import METRICS_FILE, build_datamodule, check_features, run_record, set_threads
+    from samenav.train.run import METRICS_FILE, build_datamodule, check_features, run_record, set_compute
 
     started = time.time()
     if cfg.policy not in POLICIES:
         raise ConfigError(f"policy must be one of {', '.join(POLICIES)}, got {cfg.policy!r}")
     out = Path(cfg.paths.output_dir)
     torch.manual_seed(int(cfg.seed))
-    set_threads(cfg)
+    set_compute(cfg)
     np.random.seed(int(cfg.seed))
     dm = build_datamodule(cfg)
     dm.ensure_data()

@@ -5,7 +5,10 @@
 * ``CrossModalLayer``: visual tokens attend to the text (which is not updated), then to each other (optionally
   with an additive graph bias: the global branch's graph-aware self-attention), then an FFN.
 
-Masks are bool, ``True`` = real token. Attention runs through ``scaled_dot_product_attention``.
+Masks are bool, ``True`` = real token (or additive float masks: the graph-aware bias). Attention runs through
+``scaled_dot_product_attention`` (its fused CPU kernel), except with attention dropout in training: SDPA then takes
+its unfused path and draws the dropout mask with ``bernoulli_``; the same explicit softmax with :mod:`.dropout`'s
+cheaper mask is a quarter faster per attention (forward + backward) at DUET's sizes.
 """
 
 from __future__ import annotations
@@ -14,7 +17,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
-from .dropout import Dropout
+from .dropout import Dropout, dropout
 from .inputs import RoutingInfo
 from .moe import MoEConfig, MoEFFN, MoELinear, Router
 
@@ -36,6 +39,14 @@ def project(module: nn.Module, x: Tensor, route: RoutingInfo | None) -> Tensor:
             raise RuntimeError("an MoE projection needs a routing decision")
         return module(x, route)
     return module(x)
+
+
+def _attention_weights(q: Tensor, k: Tensor, attn_mask: Tensor) -> Tensor:
+    """``softmax(q k^T / sqrt(d) + mask)``, the weights SDPA's unfused path computes (bool mask: False -> -inf)."""
+    scores = (q * q.shape[-1] ** -0.5) @ k.transpose(-2, -1)
+    bool_mask = attn_mask.dtype == torch.bool
+    scores = scores.masked_fill(~attn_mask, float("-inf")) if bool_mask else scores + attn_mask
+    return scores.softmax(dim=-1)
 
 
 class MultiHeadAttention(nn.Module):
@@ -67,8 +78,10 @@ class MultiHeadAttention(nn.Module):
                 cache: dict | None = None) -> Tensor:
         q = self._heads(project(self.query, x, route))
         k, v = self._context(context, route, cache)
-        dropout = self.attn_dropout if self.training else 0.0
-        y = F.scaled_dot_product_attention(q, k, v, attn_mask=attn_mask, dropout_p=dropout)
+        if self.training and self.attn_dropout > 0:
+            y = dropout(_attention_weights(q, k, attn_mask), self.attn_dropout) @ v
+        else:
+            y = F.scaled_dot_product_attention(q, k, v, attn_mask=attn_mask)
         return self.out(y.transpose(1, 2).reshape(x.shape))
 
     def _context(self, context: Tensor, route: RoutingInfo | None, cache: dict | None) -> tuple[Tensor, Tensor]:

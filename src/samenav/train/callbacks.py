@@ -18,8 +18,19 @@ from typing import Any
 import lightning as L
 from lightning.pytorch.callbacks import ModelCheckpoint
 
+from samenav.train.compute import configure
 from samenav.train.results import atomic_write_json
 from samenav.train.routing_stats import RoutingStats
+
+
+class ComputeSettings(L.Callback):
+    """:func:`samenav.train.compute.configure` in each process that trains (threads stay Lightning's per rank)."""
+
+    def __init__(self, matmul_precision: str = "highest") -> None:
+        self.matmul_precision = matmul_precision
+
+    def setup(self, trainer: L.Trainer, pl_module: Any, stage: str) -> None:
+        configure(matmul_precision=self.matmul_precision)
 
 
 class LastCheckpoint(ModelCheckpoint):

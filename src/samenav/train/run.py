@@ -21,6 +21,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from samenav.data.datamodule import NavDataModule
 from samenav.train.checkpoints import check_compatible, load_checkpoint_file, policy_state, resolve_ckpt_path
+from samenav.train.compute import configure as configure_compute
 from samenav.train.errors import ConfigError, SamenavRunError
 from samenav.train.evaluate import evaluate_policy
 from samenav.train.module import NavLightningModule
@@ -131,11 +132,10 @@ def resolved_config(cfg: DictConfig) -> dict[str, Any]:
             for k, v in cfg.items_ex(resolve=False) if k != "hydra"}  # fmt: skip
 
 
-def set_threads(cfg: DictConfig) -> None:
-    """``torch_threads``: small models on an oversubscribed CPU run far faster single-threaded."""
-    threads = cfg.get("torch_threads")
-    if threads:
-        torch.set_num_threads(int(threads))
+def set_compute(cfg: DictConfig) -> None:
+    """``torch_threads`` (small models on an oversubscribed CPU run far faster single-threaded) and
+    ``matmul_precision`` (:mod:`samenav.train.compute`)."""
+    configure_compute(cfg.get("torch_threads"), str(cfg.get("matmul_precision", "highest")))
 
 
 def eval_device(cfg: DictConfig) -> torch.device:
@@ -151,7 +151,7 @@ def train(cfg: DictConfig) -> dict[str, Any]:
     metrics_path = out / METRICS_FILE
     run = run_record(cfg)
     L.seed_everything(int(cfg.seed), workers=True, verbose=False)
-    set_threads(cfg)
+    set_compute(cfg)
 
     # everything that can be wrong with the input fails here, before a file is written
     dm = build_datamodule(cfg)
