@@ -10,9 +10,12 @@ Issue 5's reference measure, ``step``: language encoding + 7 navigation steps, f
 
 The FLOP bound = the step's FLOPs (``torch.utils.flop_counter`` over forward + backward: matmuls and attention)
 divided by the fp32 matmul throughput measured in the same run (best of a few 2048^3 products, torch's threads).
+``dense_medium``: the dense step with ``matmul_precision=medium`` (bf16 products, fp32 sums: AMX on CPUs that have
+it), against the same fp32 bound.
 
 ``iterations`` (tiny, small, paper): one DAgger iteration on the generated tiny world — teacher rollout (0.2) +
-sampled rollout (1.0), backward, AdamW step — per second; ``eval``: greedy (argmax) episodes per second at batch 16.
+sampled rollout (1.0), run as one rollout of both copies of the batch as training does, backward, AdamW step —
+per second (``nav_steps``: the joint rollout's steps); ``eval``: greedy (argmax) episodes per second at batch 16.
 Each with the share of time in the environment + observation batching + graph memory + expert ("agent") versus the
 policy's calls and backward ("model").
 
@@ -33,6 +36,8 @@ from typing import Any
 import numpy as np
 import torch
 from bench_rollout import Timers, instrumented, load_world
+
+from samenav.train.compute import configure
 
 HERE = Path(__file__).resolve().parent
 RESULTS = HERE / "results" / "train.json"
@@ -187,9 +192,8 @@ def measure_training(size: str, world: Path, moe: dict[str, Any] | None, repeats
     def train_iter(timers: Timers) -> float:
         with instrumented(timers, policy, env):
             start = time.perf_counter()
-            teacher = rollout(policy, env, batch, mode="teacher")
-            sample = rollout(policy, env, batch, mode="sample", generator=gen)
-            loss = 0.2 * teacher.nav_loss + sample.nav_loss + 0.8 * (teacher.balance_loss + sample.balance_loss) / 2
+            out = rollout(policy, env, batch * 2, mode=["teacher"] * BATCH + ["sample"] * BATCH, generator=gen)
+            loss = 0.2 * out.losses(slice(0, BATCH))[0] + out.losses(slice(BATCH, None))[0] + 0.8 * out.balance_loss
             t0 = time.perf_counter()
             loss.backward()
             timers.total["model.backward"] += time.perf_counter() - t0
@@ -198,7 +202,7 @@ def measure_training(size: str, world: Path, moe: dict[str, Any] | None, repeats
             optim.step()
             optim.zero_grad(set_to_none=True)
             timers.total["model.optimizer"] += time.perf_counter() - t0
-            timers.total["num_steps"] += teacher.num_steps + sample.num_steps
+            timers.total["num_steps"] += out.num_steps
             return time.perf_counter() - start
 
     def eval_batch(timers: Timers) -> float:
@@ -243,12 +247,21 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
                                "load_avg_1min": os.getloadavg()[0], "batch": BATCH, "tokens": TOKENS,
                                "nav_steps": STEPS, "goals": {"duet_256_s": 0.5, "paper_ratio_to_bound": 1.25},
                                "duet_public_s": {"duet_256": 1.46, "paper": 13.8}, "step": {}, "sizes": {}}  # fmt: skip
+    configure()  # what samenav.train does first (glibc keeps freed memory); fp32 matmuls in fp32
     results["matmul_gflops"] = round(matmul_gflops(), 1)
+    torch.set_float32_matmul_precision("medium")
+    results["matmul_gflops_medium"] = round(matmul_gflops(), 1)
+    torch.set_float32_matmul_precision("highest")
     for name in args.steps:
         if name == "paper" and args.skip_paper:
             continue
-        for variant, m in (("dense", None), ("same", moe)):
-            results["step"][f"{name}/{variant}"] = r = measure_step(name, m, args.repeats, results["matmul_gflops"])
+        variants = (("dense", None, "highest"), ("same", moe, "highest"), ("dense_medium", None, "medium"))
+        for variant, m, precision in variants:
+            torch.set_float32_matmul_precision(precision)
+            r = measure_step(name, m, args.repeats, results["matmul_gflops"])
+            torch.set_float32_matmul_precision("highest")
+            r["matmul_precision"] = precision  # the bound stays the fp32 one: "medium" may go below it
+            results["step"][f"{name}/{variant}"] = r
             print(f"step {name}/{variant}: {r['seconds']:.3f} s, {r['gflop']} GFLOP, bound {r['flop_bound_s']:.3f} s "
                   f"(x{r['ratio_to_bound']}), agent {r['agent_share']:.0%}", flush=True)  # fmt: skip
     with tempfile.TemporaryDirectory() as tmp:

@@ -105,9 +105,9 @@ def test_grounding_loss_is_the_cross_entropy_of_the_rows_with_a_target():
     logits = torch.tensor([[2.0, 0.5, float("-inf")], [float("-inf")] * 3, [0.1, 0.2, 0.3]], requires_grad=True)
     targets = np.array([0, IGNORE_INDEX, 2])
     loss = grounding_loss(logits, targets)
-    expected = torch.nn.functional.cross_entropy(logits[[0, 2]].detach(), torch.tensor([0, 2]), reduction="sum")
-    assert loss.item() == pytest.approx(expected.item())
-    loss.backward()
+    expected = torch.nn.functional.cross_entropy(logits[[0, 2]].detach(), torch.tensor([0, 2]), reduction="none")
+    assert loss.detach().tolist() == pytest.approx([expected[0].item(), 0.0, expected[1].item()])
+    loss.sum().backward()
     assert torch.isfinite(logits.grad).all() and logits.grad[1].abs().sum() == 0  # a row without objects: no NaN
 
 
@@ -129,14 +129,15 @@ def test_argmax_rollout_gives_valid_submissions(world, policy, task):
 
 @pytest.mark.slow
 def test_sampled_dagger_iteration_trains(world):
-    """A DAgger iteration (teacher 0.2 + sample 1.0) back-propagates into the text, panorama and both branches."""
+    """A DAgger iteration (teacher 0.2 + sample 1.0, one joint rollout) back-propagates into the text, panorama and
+    both branches."""
     _, _, env = world
     torch.manual_seed(0)
     policy = build_policy("tiny", img_feat_dim=env.views.feature_dim, moe={"routing": "multi", "position": "query"})
     eps = episodes(world, "r2r", split="train", n=4)
-    teacher = rollout(policy, env, eps, mode="teacher")
-    sample = rollout(policy, env, eps, mode="sample", max_steps=6, generator=torch.Generator().manual_seed(0))
-    loss = 0.2 * teacher.nav_loss + sample.nav_loss + 0.8 * (teacher.balance_loss + sample.balance_loss) / 2
+    sample = rollout(policy, env, eps * 2, mode=["teacher"] * 4 + ["sample"] * 4, max_steps=6,
+                     generator=torch.Generator().manual_seed(0))  # fmt: skip
+    loss = 0.2 * sample.losses(slice(0, 4))[0] + sample.losses(slice(4, None))[0] + 0.8 * sample.balance_loss
     loss.backward()
     for name in ("text_layers.0", "pano_layers.0", "local_branch.layers.0", "global_branch.layers.0",
                  "global_branch.router"):  # fmt: skip
@@ -144,7 +145,43 @@ def test_sampled_dagger_iteration_trains(world):
         assert grads and all(g is not None for g in grads), name
         assert any(g.abs().sum() > 0 for g in grads), name
     assert sample.num_steps <= 6 and len(sample.routing) == sample.num_steps
-    assert np.all([a.shape == (len(eps),) for a in sample.routing_active])
+    assert np.all([a.shape == (2 * len(eps),) for a in sample.routing_active])
+
+
+@pytest.mark.parametrize("task", ("r2r", "reverie"))
+def test_one_joint_dagger_rollout_equals_the_teacher_and_the_sample_rollout(world, task):
+    """Teacher and sample elements in one rollout walk, label and score exactly as the two rollouts DUET runs one
+    after the other (same sampled actions from the same generator; dropout off)."""
+    _, _, env = world
+    torch.manual_seed(0)
+    policy = build_policy("tiny", img_feat_dim=env.views.feature_dim, moe={"routing": "multi", "position": "query"})
+    policy.eval()
+    eps = episodes(world, task, split="train", n=5)
+    n = len(eps)
+    joint = rollout(policy, env, eps * 2, mode=["teacher"] * n + ["sample"] * n, max_steps=8,
+                    generator=torch.Generator().manual_seed(1))  # fmt: skip
+    teacher = rollout(policy, env, eps, mode="teacher", max_steps=8)
+    sample = rollout(policy, env, eps, mode="sample", max_steps=8, generator=torch.Generator().manual_seed(1))
+    assert joint.trajectories == teacher.trajectories + sample.trajectories
+    assert joint.final_viewpoints == teacher.final_viewpoints + sample.final_viewpoints
+    assert joint.num_labels == teacher.num_labels + sample.num_labels
+    assert joint.num_steps == max(teacher.num_steps, sample.num_steps)
+    for part, alone in ((slice(0, n), teacher), (slice(n, None), sample)):
+        for got, want in zip(joint.losses(part), (alone.nav_loss, alone.obj_loss)):
+            assert got.item() == pytest.approx(want.item(), rel=1e-5)
+    assert teacher.nav_loss > 0 and sample.nav_loss > 0
+
+
+def test_rollout_modes_are_checked():
+    """One mode per element, known modes only, and evaluation never shares a rollout with training."""
+    fake_env = object()
+    eps = [object(), object()]
+    with pytest.raises(ValueError, match="rollout got 3 modes for 2 episodes"):
+        rollout(None, fake_env, eps, mode=["teacher"] * 3)
+    with pytest.raises(ValueError, match="unknown rollout mode 'greedy'"):
+        rollout(None, fake_env, eps, mode=["teacher", "greedy"])
+    with pytest.raises(ValueError, match=r"argmax \(evaluation\) elements cannot share a rollout"):
+        rollout(None, fake_env, eps, mode=["argmax", "sample"])
 
 
 @pytest.mark.parametrize("task", ("r2r", "reverie", "soon"))

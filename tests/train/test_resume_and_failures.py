@@ -28,7 +28,7 @@ def policy_weights(path) -> dict[str, torch.Tensor]:
 
 @pytest.fixture
 def nan_at_step(monkeypatch):
-    """Make the training loss NaN from global step ``n`` on (counting two training rollouts per DAgger step)."""
+    """Make the training loss NaN from global step ``n`` on (one joint teacher + sample rollout per DAgger step)."""
 
     def install(n: int) -> None:
         real = rollout_module.rollout
@@ -39,8 +39,8 @@ def nan_at_step(monkeypatch):
             if kwargs.get("mode") == "argmax":
                 return out
             calls["train"] += 1
-            if (calls["train"] - 1) // 2 >= n:
-                out = dataclasses.replace(out, nav_loss=out.nav_loss * math.nan)
+            if calls["train"] - 1 >= n:
+                out = dataclasses.replace(out, nav_losses=out.nav_losses * math.nan)
             return out
 
         monkeypatch.setattr(rollout_module, "rollout", rollout)

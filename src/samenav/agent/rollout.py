@@ -8,6 +8,10 @@ leave about a third of the batch's element-steps finished, and nothing else chan
 
 DUET behaviours mirrored (``map_nav_src/r2r/agent.py``, ``reverie/agent_obj.py``, ``soon/agent_obj.py``):
 - CE on the fused logits with reduction "sum", divided by the batch size; finished episodes carry no label.
+- DAgger's two rollouts (teacher forcing, then sampling with expert labels) see the same weights, so one rollout
+  can run both: ``mode`` takes one mode per element and the losses come per element
+  (:meth:`RolloutOutput.losses` of a slice). Each op then works on one batch of 2B instead of two of B, which on
+  the CPU costs far less than twice (small models are bound by per-op overhead).
 - Training rollouts end when the expert says stop (at the goal: DUET's forced stop at the reference end) or has
   no label left; a stop the policy chooses (or samples) elsewhere keeps the agent where it is for the next step,
   as in DUET. Evaluation rollouts end on the policy's stop. Every rollout also ends when no frontier node is left
@@ -78,11 +82,11 @@ class Policy(Protocol):
 
 @dataclass
 class RolloutOutput:
-    """Losses (scalars, unweighted) and what the agent did, for metrics, submissions and routing statistics."""
+    """Losses (unweighted) and what the agent did, for metrics, submissions and routing statistics."""
 
-    nav_loss: Tensor  # CE summed over steps and elements / batch size (0 in argmax mode)
-    obj_loss: Tensor  # object-grounding CE, same normalisation (0 without objects or in argmax mode)
-    balance_loss: Tensor  # MoE balance loss averaged over steps
+    nav_losses: Tensor  # (B,) navigation CE of each element summed over its steps (0 in argmax mode)
+    obj_losses: Tensor  # (B,) object-grounding CE, the same way (0 without objects or in argmax mode)
+    balance_loss: Tensor  # MoE balance loss averaged over steps (over all elements of the step)
     trajectories: list[list[list]]  # env.trajectories: [[vp, heading, elevation], ...] per element
     final_viewpoints: list[str]
     pred_obj_ids: list[str | None]  # predicted object at the final viewpoint (REVERIE / SOON), else None
@@ -92,6 +96,20 @@ class RolloutOutput:
     task_ids: Tensor  # (B,)
     num_steps: int
     num_labels: int  # labelled (element, step) pairs of the navigation loss
+
+    def losses(self, part: slice = slice(None)) -> tuple[Tensor, Tensor]:
+        """(navigation, grounding) CE of the elements in ``part``, summed over steps and divided by their number
+        (DUET's reduction "sum" / batch size)."""
+        nav, obj = self.nav_losses[part], self.obj_losses[part]
+        return nav.sum() / len(nav), obj.sum() / len(obj)
+
+    @property
+    def nav_loss(self) -> Tensor:
+        return self.losses()[0]
+
+    @property
+    def obj_loss(self) -> Tensor:
+        return self.losses()[1]
 
 
 def max_steps_for(episodes: Sequence[Episode], train: bool) -> np.ndarray:
@@ -137,18 +155,20 @@ def _object_targets(batch: ObservationBatch, episodes: Sequence[Episode], width:
 
 
 def grounding_loss(obj_logits: Tensor, targets: np.ndarray) -> Tensor:
-    """Summed CE of the rows that have a target object (``targets`` != ignore).
+    """(rows,) CE of each row that has a target object (``targets`` != ignore), 0 for the others.
 
-    A step whose rows have none still returns a zero connected to ``obj_logits``: the grounding head then gets a
-    (zero) gradient wherever object tokens were scored. Otherwise a DDP rank whose shard of a mixed batch reached no
-    target object would skip the head's gradient while the other rank all-reduces it, and both would wait forever.
+    Every row stays connected to ``obj_logits`` (the rows without a target by a zero): the grounding head then
+    gets a (zero) gradient wherever object tokens were scored. Otherwise a DDP rank whose shard of a mixed batch
+    reached no target object would skip the head's gradient while the other rank all-reduces it, and both would
+    wait forever.
     """
+    losses = torch.where(obj_logits.isfinite(), obj_logits, 0.0).sum(1) * 0.0
     rows = np.flatnonzero(targets != IGNORE_INDEX)
     if len(rows) == 0:
-        return torch.where(obj_logits.isfinite(), obj_logits, 0.0).sum() * 0.0
+        return losses
     index = torch.from_numpy(rows).to(obj_logits.device)
     target = torch.from_numpy(targets[rows]).to(obj_logits.device)
-    return F.cross_entropy(obj_logits.index_select(0, index), target, reduction="sum")
+    return losses.index_add(0, index, F.cross_entropy(obj_logits.index_select(0, index), target, reduction="none"))
 
 
 def rollout(
@@ -156,7 +176,7 @@ def rollout(
     env: NavBatchEnv,
     episodes: Sequence[Episode],
     *,
-    mode: Mode,
+    mode: Mode | Sequence[Mode],
     max_steps: int | None = None,
     graphs: Mapping[str, NavGraph] | None = None,
     teacher: Literal["path", "spl"] | None = None,
@@ -170,32 +190,41 @@ def rollout(
 
     Args:
         mode: "teacher" takes the teacher action (CE on it), "sample" samples from softmax(fused logits) with CE
-            against the "spl" expert (DAgger), "argmax" is greedy evaluation without labels (under no_grad).
+            against the "spl" expert (DAgger), "argmax" is greedy evaluation without labels (under no_grad); one
+            mode for the batch, or one per element ("teacher" and "sample" elements mixed: both DAgger rollouts
+            in one).
         max_steps: step budget for every element; default per task from :data:`MAX_STEPS` (train / eval).
         graphs: scan -> NavGraph; default ``env.graphs``.
-        teacher: labels "path" (follow the reference path) or "spl" (shortest detour to the goal); default
-            "path" for teacher forcing, "spl" for sampling.
+        teacher: labels "path" (follow the reference path) or "spl" (shortest detour to the goal) for every
+            element; default "path" for teacher-forced elements, "spl" for sampled ones.
         relocate_on_stop: end at the visited node with the highest P(stop); default only in argmax mode (DUET does
             it in every mode, which changes training trajectories but no loss).
         pano_hook: applied to each step's :class:`PanoramaInputs` before encoding (e.g. feature dropout).
         generator: RNG of the sampled actions.
         distances: graph-memory distances, "map" (DUET) or "scan" (see :mod:`samenav.agent.graph_memory`).
     """
-    if mode not in MODES:
-        raise ValueError(f"unknown rollout mode {mode!r}; valid modes: {', '.join(MODES)}")
     if not episodes:
         raise ValueError("rollout needs at least one episode")
-    train = mode != "argmax"
-    teacher = teacher or ("path" if mode == "teacher" else "spl")
-    if teacher not in ("path", "spl"):
+    b_size = len(episodes)
+    modes = np.array([mode] * b_size if isinstance(mode, str) else list(mode), dtype=object)
+    if len(modes) != b_size:
+        raise ValueError(f"rollout got {len(modes)} modes for {b_size} episodes")
+    for m in set(modes.tolist()) - set(MODES):
+        raise ValueError(f"unknown rollout mode {m!r}; valid modes: {', '.join(MODES)}")
+    evaluating = modes == "argmax"
+    if evaluating.any() and not evaluating.all():
+        raise ValueError("argmax (evaluation) elements cannot share a rollout with teacher / sample ones")
+    train = not evaluating.any()
+    if teacher not in (None, "path", "spl"):
         raise ValueError(f"teacher must be 'path' or 'spl', got {teacher!r}")
-    relocate = (mode == "argmax") if relocate_on_stop is None else relocate_on_stop
+    on_path = modes == "teacher" if teacher is None else np.full(b_size, teacher == "path")
+    sampled = modes == "sample"
+    relocate = not train if relocate_on_stop is None else relocate_on_stop
     graphs = env.graphs if graphs is None else graphs
     device = next(iter(policy.parameters())).device
-    b_size = len(episodes)
     scan_graphs = [graphs[e.scan] for e in episodes]
     limits = np.full(b_size, max_steps, dtype=np.int64) if max_steps else max_steps_for(episodes, train)
-    paths = [e.path for e in episodes]
+    paths = [e.path if p else () for e, p in zip(episodes, on_path)]  # no path: the "spl" expert
 
     grad = contextlib.nullcontext() if train else torch.no_grad()
     with grad:
@@ -207,7 +236,8 @@ def rollout(
 
         ended = np.zeros(b_size, dtype=bool)
         zero = torch.zeros((), device=device)
-        nav_loss, obj_loss, balance = zero, zero, []
+        nav_losses = obj_losses = torch.zeros(b_size, device=device)
+        balance = []
         num_labels = 0
         routing: list[dict[str, RoutingInfo]] = []
         routing_active: list[Tensor] = []
@@ -229,21 +259,26 @@ def rollout(
 
             labels = None
             if expert is not None:
-                labels = expert.follow_path(memory, paths, active) if teacher == "path" else expert.spl(memory, active)
+                row_index = torch.from_numpy(rows).to(device)
+                labels = expert.follow_path(memory, paths, active) if on_path.any() else expert.spl(memory, active)
                 target = torch.from_numpy(labels[rows]).to(device)
-                nav_loss = nav_loss + F.cross_entropy(logits, target, ignore_index=IGNORE_INDEX, reduction="sum")
+                ce = F.cross_entropy(logits, target, ignore_index=IGNORE_INDEX, reduction="none")
+                nav_losses = nav_losses.index_add(0, row_index, ce)
                 num_labels += int((labels != IGNORE_INDEX).sum())
                 if out.obj_logits is not None:
                     obj_t = _object_targets(batch, [episodes[b] for b in rows.tolist()], out.obj_logits.shape[1])
-                    obj_loss = obj_loss + grounding_loss(out.obj_logits, obj_t)
+                    obj_losses = obj_losses.index_add(0, row_index, grounding_loss(out.obj_logits, obj_t))
 
             probs = torch.softmax(logits.detach().float(), 1)
-            if mode == "teacher":
-                action = torch.from_numpy(np.maximum(labels[rows], 0)).to(device)  # no label (nothing left): stop
-            elif mode == "sample":
-                action = torch.multinomial(probs, 1, generator=generator).squeeze(1)
-            else:
+            if labels is None:
                 action = probs.argmax(1)
+            else:
+                action = torch.from_numpy(np.maximum(labels[rows], 0)).to(device)  # no label (nothing left): stop
+                draw = np.flatnonzero(sampled[rows])
+                if len(draw):  # over the sampled rows' own width: their draws ignore the other rows' padding
+                    draw_t = torch.from_numpy(draw).to(device)
+                    width = 1 + int(memory.num_nodes[rows[draw]].max())
+                    action[draw_t] = torch.multinomial(probs[draw_t, :width], 1, generator=generator).squeeze(1)
             packed = [action.float(), probs[:, 0]]
             if out.obj_logits is not None:
                 packed.append(out.obj_logits.detach().argmax(1).float())
@@ -283,8 +318,8 @@ def rollout(
         pred_ids.append(obj)
         pred_dirs.append(direction)
     return RolloutOutput(
-        nav_loss=nav_loss / b_size,
-        obj_loss=obj_loss / b_size,
+        nav_losses=nav_losses,
+        obj_losses=obj_losses,
         balance_loss=torch.stack(balance).mean() if balance else zero,
         trajectories=env.trajectories,
         final_viewpoints=final_vps,

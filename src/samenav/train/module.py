@@ -2,8 +2,10 @@
 
 One training step = one batch of Episodes (one task, or mixed) run as up to two rollouts in the batched env:
 teacher forcing along the reference path (weight ``algo.teacher_weight``, 0.2 for DAgger) and a rollout that
-samples its actions with "spl" expert labels (``algo.sample_weight``, 1.0). Per rollout the loss is navigation
-CE + ``algo.obj_weight`` x object-grounding CE; the MoE balance loss (mean over the rollouts run) is added with
+samples its actions with "spl" expert labels (``algo.sample_weight``, 1.0). Both see the same weights, so they run
+as one rollout of two copies of the batch (one mode per copy), which on the CPU costs far less than two. Per
+rollout the loss is navigation CE + ``algo.obj_weight`` x object-grounding CE, each over its own copy; the MoE
+balance loss of the joint rollout (both copies' routing decisions, averaged over its steps) is added with
 ``balance_coef`` (paper: L = L_DAgger + lambda L_balance).
 
 Determinism: every training step reseeds torch / numpy / random from (seed, global step, rank), so a step's
@@ -156,26 +158,27 @@ class NavLightningModule(L.LightningModule):
         task = tasks[0] if len(tasks) == 1 else "mix"
         env = self.resources.env(batch[0].task)
         budget = self._budget(batch, train=True)
+        n = len(batch)
+        groups = [(mode, w) for mode, w in (("teacher", self.algo["teacher_weight"]),
+                                            ("sample", self.algo["sample_weight"])) if w > 0]  # fmt: skip
+        # both DAgger rollouts as one batch of len(groups) * n elements (samenav.agent.rollout)
+        out = rollout(self.policy, env, list(batch) * len(groups), mode=[m for m, _ in groups for _ in batch],
+                      max_steps=budget, graphs=self.resources.graphs)  # fmt: skip
         loss = torch.zeros((), device=self.device)
         parts: dict[str, float] = {}
-        balances = []
-        for mode, weight in (("teacher", self.algo["teacher_weight"]), ("sample", self.algo["sample_weight"])):
-            if weight <= 0:
-                continue
-            out = rollout(self.policy, env, batch, mode=mode, max_steps=budget, graphs=self.resources.graphs)
-            loss = loss + weight * (out.nav_loss + self.algo["obj_weight"] * out.obj_loss)
-            balances.append(out.balance_loss)
-            parts[f"{mode}_nav"] = float(out.nav_loss.detach())
-            parts[f"{mode}_obj"] = float(out.obj_loss.detach())
-            self.routing_train.add(out.routing, out.routing_active, out.task_ids)
-        balance = torch.stack(balances).mean()
+        for i, (mode, weight) in enumerate(groups):
+            nav, obj = out.losses(slice(i * n, (i + 1) * n))
+            loss = loss + weight * (nav + self.algo["obj_weight"] * obj)
+            parts[f"{mode}_nav"] = float(nav.detach())
+            parts[f"{mode}_obj"] = float(obj.detach())
+        self.routing_train.add(out.routing, out.routing_active, out.task_ids)
+        balance = out.balance_loss
         loss = loss + self.balance_coef * balance
         parts["balance"] = float(balance.detach())
         self.last_batch = {"step": self.global_step, "task": task, "parts": parts}
         value = float(loss.detach())
         if not math.isfinite(value):  # before backward / the optimizer step: the last checkpoint stays good
             raise NonFiniteLossError(self.global_step, task, value, parts)
-        n = len(batch)
         self.log("train/loss", loss.detach(), prog_bar=True, batch_size=n)
         self.log("train/lr", self.trainer.optimizers[0].param_groups[0]["lr"], batch_size=n)
         for name, value in parts.items():
