@@ -1,8 +1,8 @@
 # @package _global_
 # A CPU-sized run (2 cores, <= 30 min of training): the small world (40 training houses + 60 ScaleVLN houses), the
 # tiny model trained from scratch at a learning rate fit for it (constant after a short warmup), both cores as two
-# data-parallel ranks of 16 episodes. Attention dropout is off: with it, scaled_dot_product_attention leaves its
-# fused CPU kernel (attention costs twice as much); every other dropout of the model is kept.
+# data-parallel ranks of 16 episodes. Attention dropout is off: with it, attention leaves the fused CPU kernel of
+# scaled_dot_product_attention (attention costs up to twice as much); every other dropout of the model is kept.
 # On a GPU: profile=quick trainer=gpu.
 defaults:
   - override /model: tiny

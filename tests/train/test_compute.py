@@ -4,6 +4,8 @@
 from __future__ import annotations
 
 import platform
+from collections.abc import Iterator
+from pathlib import Path
 
 import pytest
 import torch
@@ -14,7 +16,7 @@ from samenav.train.errors import ConfigError
 
 
 @pytest.fixture(autouse=True)
-def _restore_precision() -> None:
+def _restore_precision() -> Iterator[None]:
     before = torch.get_float32_matmul_precision()
     yield
     torch.set_float32_matmul_precision(before)
@@ -42,7 +44,7 @@ def test_glibc_keeps_freed_memory() -> None:
     assert keep_freed_memory() is True
 
 
-def test_the_training_config_hands_the_precision_to_every_rank(tmp_path) -> None:
+def test_the_training_config_hands_the_precision_to_every_rank(tmp_path: Path) -> None:
     from hydra.utils import instantiate
 
     from samenav.train.config import compose_config

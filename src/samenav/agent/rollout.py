@@ -236,7 +236,7 @@ def rollout(
 
         ended = np.zeros(b_size, dtype=bool)
         zero = torch.zeros((), device=device)
-        nav_losses = obj_losses = torch.zeros(b_size, device=device)
+        nav_losses, obj_losses = torch.zeros(b_size, device=device), torch.zeros(b_size, device=device)
         balance = []
         num_labels = 0
         routing: list[dict[str, RoutingInfo]] = []

@@ -26,7 +26,7 @@ _M_TRIM_THRESHOLD, _M_MMAP_MAX = -1, -4  # mallopt parameters (malloc.h)
 def configure(threads: int | None = None, matmul_precision: str = "highest") -> None:
     """``threads``: intra-op CPU threads (None = torch's default). ``matmul_precision``: torch's
     ``set_float32_matmul_precision``; "highest" computes fp32 matmuls in fp32, "medium" lets them use bf16 products
-    with fp32 accumulation (about 2.8x the fp32 throughput on CPUs with AMX; TF32 / bf16 on GPUs)."""
+    with fp32 accumulation (2.4-2.8x the fp32 throughput on CPUs with AMX; on GPUs "high" means TF32)."""
     if matmul_precision not in MATMUL_PRECISIONS:
         raise ConfigError(f"matmul_precision: expected one of {', '.join(MATMUL_PRECISIONS)}, got {matmul_precision!r}")
     if threads:
