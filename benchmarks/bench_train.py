@@ -37,7 +37,7 @@ import numpy as np
 import torch
 from bench_rollout import Timers, instrumented, load_world
 
-from samenav.train.compute import configure
+from samenav.train.compute import configure, matmul_precision
 
 HERE = Path(__file__).resolve().parent
 RESULTS = HERE / "results" / "train.json"
@@ -249,17 +249,15 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
                                "duet_public_s": {"duet_256": 1.46, "paper": 13.8}, "step": {}, "sizes": {}}  # fmt: skip
     configure()  # what samenav.train does first (glibc keeps freed memory); fp32 matmuls in fp32
     results["matmul_gflops"] = round(matmul_gflops(), 1)
-    torch.set_float32_matmul_precision("medium")
-    results["matmul_gflops_medium"] = round(matmul_gflops(), 1)
-    torch.set_float32_matmul_precision("highest")
+    with matmul_precision("medium"):
+        results["matmul_gflops_medium"] = round(matmul_gflops(), 1)
     for name in args.steps:
         if name == "paper" and args.skip_paper:
             continue
         variants = (("dense", None, "highest"), ("same", moe, "highest"), ("dense_medium", None, "medium"))
         for variant, m, precision in variants:
-            torch.set_float32_matmul_precision(precision)
-            r = measure_step(name, m, args.repeats, results["matmul_gflops"])
-            torch.set_float32_matmul_precision("highest")
+            with matmul_precision(precision):
+                r = measure_step(name, m, args.repeats, results["matmul_gflops"])
             r["matmul_precision"] = precision  # the bound stays the fp32 one: "medium" may go below it
             results["step"][f"{name}/{variant}"] = r
             print(f"step {name}/{variant}: {r['seconds']:.3f} s, {r['gflop']} GFLOP, bound {r['flop_bound_s']:.3f} s "

@@ -11,15 +11,21 @@ import pytest
 import torch
 
 from samenav.train.callbacks import ComputeSettings
-from samenav.train.compute import configure, keep_freed_memory
+from samenav.train.compute import configure, keep_freed_memory, matmul_precision
 from samenav.train.errors import ConfigError
 
 
 @pytest.fixture(autouse=True)
 def _restore_precision() -> Iterator[None]:
+    with matmul_precision(torch.get_float32_matmul_precision()):
+        yield
+
+
+def test_matmul_precision_block_restores_the_setting() -> None:
     before = torch.get_float32_matmul_precision()
-    yield
-    torch.set_float32_matmul_precision(before)
+    with matmul_precision("medium"):
+        assert torch.get_float32_matmul_precision() == "medium"
+    assert torch.get_float32_matmul_precision() == before
 
 
 def test_configure_sets_the_fp32_matmul_precision() -> None:

@@ -26,7 +26,7 @@ def keep_mask(x: Tensor, p: float) -> Tensor:
     words = torch.empty((n + 3) // 4, dtype=torch.int64, device=x.device).random_(-(2**63), 2**63 - 1)
     lanes = words.view(torch.int16)[:n].view(x.shape)  # uniform over [-32768, 32767]
     mask = lanes.to(torch.float32).ge_(dropped - _LANES // 2).mul_(_LANES / (_LANES - dropped))
-    return mask if mask.dtype == x.dtype else mask.to(x.dtype)
+    return mask.to(x.dtype)  # compared in float32 (bf16 would round the threshold), then the input's dtype
 
 
 def dropout(x: Tensor, p: float, training: bool = True) -> Tensor:

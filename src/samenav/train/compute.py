@@ -7,11 +7,13 @@ interpreter that inherits none of these settings.
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import ctypes.util
 import functools
 import logging
 import platform
+from collections.abc import Iterator
 
 import torch
 
@@ -35,6 +37,17 @@ def configure(threads: int | None = None, matmul_precision: str = "highest") -> 
     keep_freed_memory()
 
 
+@contextlib.contextmanager
+def matmul_precision(name: str) -> Iterator[None]:
+    """torch's fp32 matmul precision set to ``name`` inside the block and restored after it (benchmarks, tests)."""
+    before = torch.get_float32_matmul_precision()
+    torch.set_float32_matmul_precision(name)
+    try:
+        yield
+    finally:
+        torch.set_float32_matmul_precision(before)
+
+
 @functools.cache
 def keep_freed_memory() -> bool:
     """Have glibc's malloc keep freed memory for the next allocation instead of returning it to the system.
@@ -53,4 +66,4 @@ def keep_freed_memory() -> bool:
     return done
 
 
-__all__ = ["MATMUL_PRECISIONS", "configure", "keep_freed_memory"]
+__all__ = ["MATMUL_PRECISIONS", "configure", "keep_freed_memory", "matmul_precision"]
