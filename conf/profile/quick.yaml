@@ -1,8 +1,9 @@
 # @package _global_
 # A CPU-sized run (2 cores, <= 30 min of training): the small world (40 training houses + 60 ScaleVLN houses), the
-# tiny model trained from scratch at a learning rate fit for it (constant after a short warmup), both cores as two
-# data-parallel ranks of 16 episodes. Attention dropout is off: with it, attention leaves the fused CPU kernel of
-# scaled_dot_product_attention (attention costs up to twice as much); every other dropout of the model is kept.
+# tiny model trained from scratch at a learning rate fit for it (after a short warmup it holds, then decays over the
+# last 30% of the time budget), both cores as two data-parallel ranks of 16 episodes. Attention dropout is off: with
+# it, attention leaves the fused CPU kernel of scaled_dot_product_attention (attention costs up to twice as much);
+# every other dropout of the model is kept.
 # On a GPU: profile=quick trainer=gpu.
 defaults:
   - override /model: tiny
@@ -27,4 +28,8 @@ optim:
   lr: 2.0e-3                 # 1e-3: mean normalised SPL 22.3 at 28 min; 2e-3 after 30 warmup steps: 31.9
   schedule:
     warmup_steps: 30
+    name: linear             # hold 2e-3 for the first 70% of max_time, then decay to 1e-4 as the 28 minutes end
+    clock: time              # on the wall clock, so the decay ends with the run on a slow machine as on a fast one
+    decay_fraction: 0.3
+    final: 0.05
 profile_name: quick

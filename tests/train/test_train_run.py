@@ -7,8 +7,11 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
 import torch
+from lightning.pytorch.callbacks import Timer
 
+from samenav.train.module import schedule_factor
 from samenav.train.results import read_metrics
 from samenav.train.run import train
 
@@ -80,6 +83,13 @@ def test_profiles_pick_world_model_and_schedule_together(train_cfg, tmp_path):
     quick = compose_config("train", ["profile=quick"], tmp_path)
     assert (quick.trainer.accelerator, quick.trainer.devices, quick.trainer.strategy) == ("cpu", 2, "ddp_spawn")
     assert quick.model.attn_dropout == 0.0 and quick.model.dropout == 0.1
+    # quick's rate holds, then decays over the last 30% of its 28 minutes, on a fast machine as on a slow one
+    clock = {"used": 0.69}
+    factor = schedule_factor(quick.optim.schedule, max_steps=quick.trainer.max_steps,
+                             timer=Timer(duration=quick.trainer.max_time), used=lambda: clock["used"])  # fmt: skip
+    assert factor(500) == 1.0
+    clock["used"] = 1.0
+    assert factor(500) == pytest.approx(0.05)
     # the command line has the last word over the profile; the paper's mixture is the default
     cfg = compose_config("train", ["profile=quick", "model=small", "trainer.max_steps=7", "optim.lr=3e-4",
                                    "trainer=gpu"], tmp_path)  # fmt: skip

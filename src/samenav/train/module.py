@@ -11,7 +11,8 @@ balance loss of the joint rollout (both copies' routing decisions, averaged over
 Determinism: every training step reseeds torch / numpy / random from (seed, global step, rank), so a step's
 dropout masks and sampled actions do not depend on what ran before it (validation, a restart). Together with the
 step-derived batch schedule and the optimizer state in the checkpoint this makes ``ckpt_path=last`` continue
-exactly as the uninterrupted run would.
+exactly as the uninterrupted run would. The one exception is a learning rate on the wall clock
+(``optim.schedule.clock=time``): a resumed run continues the saved clock, but its rates follow its own timing.
 
 The environment comes from the datamodule (``NavResources``), see ``samenav.data.datamodule``.
 """
@@ -23,13 +24,14 @@ import logging
 import math
 import random
 from collections import defaultdict
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import lightning as L
 import numpy as np
 import torch
 from hydra.utils import instantiate
+from lightning.pytorch.callbacks import Timer
 from omegaconf import DictConfig, OmegaConf
 
 from samenav.data.episode import Episode
@@ -53,6 +55,19 @@ def step_seed(seed: int, step: int, rank: int) -> int:
 
 
 SCHEDULES = ("constant", "linear", "cosine")
+CLOCKS = ("steps", "time")
+
+
+def _check_schedule(name: str) -> None:
+    if name not in SCHEDULES:
+        raise ValueError(f"optim.schedule.name: unknown schedule {name!r}; valid: {', '.join(SCHEDULES)}")
+
+
+def _decayed(name: str, progress: float, final: float) -> float:
+    """1 at ``progress`` 0 down to ``final`` at 1 and after, linear or half-cosine."""
+    progress = min(1.0, max(0.0, progress))
+    shape = 1.0 - progress if name == "linear" else 0.5 * (1.0 + math.cos(math.pi * progress))
+    return final + (1.0 - final) * shape
 
 
 def lr_factor(step: int, *, name: str, warmup_steps: int, total_steps: int, final: float = 0.0,
@@ -63,8 +78,7 @@ def lr_factor(step: int, *, name: str, warmup_steps: int, total_steps: int, fina
 
     ``decay_steps`` = N holds the peak and decays over the last N steps only (warmup-stable-decay), so a short
     run keeps its full rate for most of the budget; ``None`` decays from the end of warmup."""
-    if name not in SCHEDULES:
-        raise ValueError(f"optim.schedule.name: unknown schedule {name!r}; valid: {', '.join(SCHEDULES)}")
+    _check_schedule(name)
     if decay_steps is not None and (name == "constant" or decay_steps < 1):
         raise ValueError(f"optim.schedule.decay_steps={decay_steps} needs a positive number of steps and a decaying "
                          f"schedule (linear or cosine), got name={name!r}")  # fmt: skip
@@ -73,9 +87,70 @@ def lr_factor(step: int, *, name: str, warmup_steps: int, total_steps: int, fina
     if name == "constant":
         return 1.0
     start = warmup_steps if decay_steps is None else max(warmup_steps, total_steps - decay_steps)
-    progress = min(1.0, max(0, step - start) / max(1, total_steps - start))
-    shape = 1.0 - progress if name == "linear" else 0.5 * (1.0 + math.cos(math.pi * progress))
-    return final + (1.0 - final) * shape
+    return _decayed(name, max(0, step - start) / max(1, total_steps - start), final)
+
+
+def time_lr_factor(step: int, used: float, *, name: str, warmup_steps: int, decay_fraction: float,
+                   final: float = 0.0) -> float:  # fmt: skip
+    """:func:`lr_factor` for a run bounded by wall time (``trainer.max_time``): ``used`` is the share of that
+    budget spent so far, and the rate holds its peak until the last ``decay_fraction`` of it, then decays to
+    ``final`` x lr as the budget runs out. A step budget ends its decay early on a fast machine and never reaches
+    it on a slow one; a time budget ends it when the run ends, whatever the machine."""
+    _check_schedule(name)
+    if name == "constant" or not 0.0 < decay_fraction <= 1.0:
+        raise ValueError(f"optim.schedule.decay_fraction={decay_fraction} needs a share of the time budget in "
+                         f"(0, 1] and a decaying schedule (linear or cosine), got name={name!r}")  # fmt: skip
+    if step < warmup_steps:
+        return (step + 1) / warmup_steps
+    return _decayed(name, (used - (1.0 - decay_fraction)) / decay_fraction, final)
+
+
+def schedule_factor(schedule: Mapping[str, Any] | None, *, max_steps: int | None, timer: Timer | None,
+                    used: Callable[[], float] = lambda: 0.0) -> Callable[[int], float] | None:  # fmt: skip
+    """The ``LambdaLR`` multiplier that ``optim.schedule`` asks for (``None``: a constant rate, no scheduler), or a
+    ValueError naming the key. ``used`` reads the share of ``trainer.max_time`` spent (``clock: time``)."""
+    schedule = dict(schedule or {})
+    name, clock = schedule.get("name", "constant"), schedule.get("clock", "steps")
+    warmup, final = int(schedule.get("warmup_steps") or 0), float(schedule.get("final", 0.0))
+    if clock not in CLOCKS:
+        raise ValueError(f"optim.schedule.clock: unknown clock {clock!r}; valid: {', '.join(CLOCKS)}")
+    if clock == "time":
+        if schedule.get("decay_steps") is not None:
+            raise ValueError("optim.schedule.decay_steps counts steps; with clock=time give decay_fraction "
+                             "(a share of trainer.max_time)")  # fmt: skip
+        if timer is None:
+            raise ValueError("optim.schedule.clock=time needs trainer.max_time: the decay ends with that budget")
+        if schedule.get("decay_fraction") is None:
+            raise ValueError("optim.schedule.clock=time needs optim.schedule.decay_fraction (the last share of "
+                             "trainer.max_time over which the rate decays)")  # fmt: skip
+        timed = functools.partial(time_lr_factor, name=name, warmup_steps=warmup,
+                                  decay_fraction=float(schedule["decay_fraction"]), final=final)  # fmt: skip
+        timed(0, 0.0)  # a bad name or fraction fails here, before the first step
+        return lambda step: timed(step, used())
+    if schedule.get("decay_fraction") is not None:
+        raise ValueError("optim.schedule.decay_fraction is a share of the time budget (clock=time); "
+                         "with clock=steps give decay_steps")  # fmt: skip
+    decay_steps = None if schedule.get("decay_steps") is None else int(schedule["decay_steps"])
+    if name == "constant" and not warmup and decay_steps is None:
+        return None
+    total = schedule.get("total_steps") or max_steps
+    if not total or total < 0:
+        raise ValueError("optim.schedule needs optim.schedule.total_steps or a positive trainer.max_steps")
+    stepped = functools.partial(lr_factor, name=name, warmup_steps=warmup, total_steps=int(total), final=final,
+                                decay_steps=decay_steps)  # fmt: skip
+    stepped(0)
+    return stepped
+
+
+def timer_of(trainer: L.Trainer) -> Timer | None:
+    """The Timer callback Lightning adds for ``trainer.max_time`` (None without a time budget)."""
+    return next((c for c in trainer.callbacks if isinstance(c, Timer)), None)
+
+
+def budget_used(timer: Timer) -> float:
+    """The share of the Timer's budget (``trainer.max_time``) spent in training so far, validation included."""
+    elapsed, remaining = timer.time_elapsed("train"), timer.time_remaining("train")
+    return elapsed / max(elapsed + remaining, 1e-9)
 
 
 def build_policy(model: Mapping[str, Any], moe: Mapping[str, Any] | None) -> torch.nn.Module:
@@ -89,7 +164,8 @@ class NavLightningModule(L.LightningModule):
         model: the ``model`` config node (``_target_`` SAMEPolicy and its sizes).
         moe: the ``moe`` config node (routing, position, experts, top-k, balance_coef).
         algo: ``teacher_weight``, ``sample_weight``, ``obj_weight`` (``conf/algo``).
-        optim: AdamW ``lr``, ``weight_decay``, ``betas``; optional ``schedule`` (:func:`lr_factor`).
+        optim: AdamW ``lr``, ``weight_decay``, ``betas``; optional ``schedule`` (:func:`lr_factor`, or
+            :func:`time_lr_factor` with ``clock: time``).
         tasks: per-task settings (``conf/task``): ``max_steps_train``, ``max_steps_eval``.
         seed: the run's seed (per-step reseeding).
         init_from: optional checkpoint to initialise the policy from (DUET / ScaleVLN / SAME / samenav).
@@ -128,6 +204,8 @@ class NavLightningModule(L.LightningModule):
         self._val_preds: dict[int, list[dict[str, Any]]] = defaultdict(list)
         self.routing_train = RoutingStats()
         self.routing_val = RoutingStats()
+        self._time_clock = False  # optim.schedule.clock=time: the rate follows the share of max_time used
+        self._budget_used = 0.0
 
     # -- helpers ---------------------------------------------------------------------------------------------
     @property
@@ -146,6 +224,8 @@ class NavLightningModule(L.LightningModule):
 
     # -- training --------------------------------------------------------------------------------------------
     def on_train_batch_start(self, batch: Any, batch_idx: int) -> None:
+        if self._time_clock:  # rank 0's clock for every rank: the ranks' rates must not drift apart
+            self._budget_used = float(self.trainer.strategy.broadcast(budget_used(self._timer()), src=0))
         s = step_seed(self.seed, self.global_step, self.global_rank)
         torch.manual_seed(s)
         np.random.seed(s % 2**32)
@@ -195,23 +275,16 @@ class NavLightningModule(L.LightningModule):
             weight_decay=float(opt.get("weight_decay", 0.0)),
             betas=tuple(opt.get("betas", (0.9, 0.999))),
         )
-        schedule = dict(opt.get("schedule") or {})
-        plain = not schedule.get("warmup_steps") and schedule.get("decay_steps") is None
-        if schedule.get("name", "constant") == "constant" and plain:
+        factor = schedule_factor(opt.get("schedule"), max_steps=self.trainer.max_steps, timer=self._timer(),
+                                 used=lambda: self._budget_used)  # fmt: skip
+        if factor is None:
             return optimizer
-        total = schedule.get("total_steps") or self.trainer.max_steps
-        if not total or total < 0:
-            raise ValueError("optim.schedule needs optim.schedule.total_steps or a positive trainer.max_steps")
-        factor = functools.partial(
-            lr_factor,
-            name=schedule.get("name", "constant"),
-            warmup_steps=int(schedule.get("warmup_steps", 0)),
-            total_steps=int(total),
-            final=float(schedule.get("final", 0.0)),
-            decay_steps=None if schedule.get("decay_steps") is None else int(schedule["decay_steps"]),
-        )
+        self._time_clock = (opt.get("schedule") or {}).get("clock", "steps") == "time"
         scheduler = torch.optim.lr_scheduler.LambdaLR(optimizer, factor)
         return {"optimizer": optimizer, "lr_scheduler": {"scheduler": scheduler, "interval": "step"}}
+
+    def _timer(self) -> Timer | None:
+        return timer_of(self.trainer)
 
     # -- validation ------------------------------------------------------------------------------------------
     def on_validation_epoch_start(self) -> None:

@@ -24,7 +24,7 @@ from samenav.train.checkpoints import check_compatible, load_checkpoint_file, po
 from samenav.train.compute import configure as configure_compute
 from samenav.train.errors import ConfigError, SamenavRunError
 from samenav.train.evaluate import evaluate_policy
-from samenav.train.module import NavLightningModule
+from samenav.train.module import NavLightningModule, schedule_factor, timer_of
 from samenav.train.results import RUN_KEY, atomic_write_json, mark_failed, read_metrics, write_metrics
 
 log = logging.getLogger(__name__)
@@ -167,6 +167,10 @@ def train(cfg: DictConfig) -> dict[str, Any]:
     callbacks = _instantiate_all(cfg.get("callbacks"), "callbacks")
     loggers = _instantiate_all(cfg.get("logger"), "logger")
     trainer: L.Trainer = instantiate_checked(cfg.trainer, "trainer", callbacks=callbacks, logger=loggers or False)
+    try:
+        schedule_factor(cfg.optim.get("schedule"), max_steps=trainer.max_steps, timer=timer_of(trainer))
+    except ValueError as err:
+        raise ConfigError(str(err)) from None
 
     if trainer.is_global_zero:
         out.mkdir(parents=True, exist_ok=True)
