@@ -8,6 +8,7 @@ defaults:
   - task: default
   - model: small
   - moe: default
+  - algo: dagger           # not used by evaluation; here so that a profile's algo choice composes
   - trainer: cpu           # not used by evaluation (see `device`); here so that a profile's trainer choice composes
   - _self_
   - profile: quick

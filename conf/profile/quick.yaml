@@ -3,11 +3,13 @@
 # tiny model trained from scratch at a learning rate fit for it (after a short warmup it holds, then decays over the
 # last 30% of the time budget), both cores as two data-parallel ranks of 16 episodes. Attention dropout is off: with
 # it, attention leaves the fused CPU kernel of scaled_dot_product_attention (attention costs up to twice as much);
-# every other dropout of the model is kept.
+# every other dropout of the model is kept. DAgger weighs its teacher-forced rollout 0.5 (the paper: 0.2); the paper's
+# tables (+experiment=...) and any algo=... on the command line use their own algorithm.
 # On a GPU: profile=quick trainer=gpu.
 defaults:
   - override /model: tiny
   - override /trainer: cpu_ddp
+  - override /algo: dagger_quick   # DAgger, teacher-forced rollout weighted 0.5 (see conf/algo/dagger_quick.yaml)
 model:
   attn_dropout: 0.0
 data:
