@@ -100,13 +100,16 @@ def test_profiles_pick_world_model_and_schedule_together(train_cfg, tmp_path):
     assert (cfg.algo.name, cfg.algo.teacher_weight, cfg.algo.sample_weight) == ("dagger", 0.5, 1.0)
     assert cfg.moe.balance_coef == 0.8
     # quick's DAgger weighs teacher forcing 0.5; an algo on the command line and the paper's tables keep their own
-    weights = {tuple(o): (c.algo.name, c.algo.teacher_weight, c.algo.sample_weight) for o in
-               (["algo=sample"], ["algo=imitation"], ["+experiment=main"], ["+experiment=schema", "algo=imitation"])
-               for c in [compose_config("train", ["profile=quick", *o], tmp_path)]}  # fmt: skip
-    assert weights == {("algo=sample",): ("sample", 0.0, 1.0), ("algo=imitation",): ("imitation", 1.0, 0.0),
-                       ("+experiment=main",): ("dagger", 0.2, 1.0),
-                       ("+experiment=schema", "algo=imitation"): ("imitation", 1.0, 0.0)}  # fmt: skip
+    expected = {
+        ("algo=sample",): ("sample", 0.0, 1.0),
+        ("algo=imitation",): ("imitation", 1.0, 0.0),
+        ("+experiment=main",): ("dagger", 0.2, 1.0),
+        ("+experiment=schema", "algo=imitation"): ("imitation", 1.0, 0.0),
+    }
+    for overrides, weights in expected.items():
+        algo = compose_config("train", ["profile=quick", *overrides], tmp_path).algo
+        assert (algo.name, algo.teacher_weight, algo.sample_weight) == weights, overrides
     assert compose_config("train", ["profile=smoke"], tmp_path).algo.teacher_weight == 0.2
-    assert compose_config("eval", ["profile=quick"], tmp_path).profile_name == "quick"  # eval composes quick's algo
+    assert compose_config("eval", ["profile=quick"], tmp_path).algo.teacher_weight == 0.5  # eval composes quick
     ablation = compose_config("train", ["data=r2r_reverie_objnav"], tmp_path).data.train_tasks
     assert {t for t, r in ablation.items() if r > 0} == {"r2r", "reverie", "objnav"}
