@@ -243,6 +243,50 @@ def test_tasks_without_objects_have_no_grounding_scores(tiny_policy: Build) -> N
     assert out.obj_logits is None and nav.local_mask.shape[1] == 1 + 36
 
 
+@pytest.mark.parametrize(("routing", "position"), [("none", "query"), ("multi", "query"), ("multi", "ffn"),
+                                                   ("token", "query"), ("token", "kv"), ("token", "ffn")])
+def test_the_last_layer_computes_only_what_the_heads_read_and_nothing_changes(
+    routing: str, position: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import samenav.models.policy as policy_module
+
+    policy = SAMEPolicy(**{**_tiny_sizes(), "num_local_layers": 2, "num_global_layers": 2},
+                        moe={"routing": routing, "position": position}).eval()
+    batch = make_batch(batch=3, num_objects=5)
+    readouts: list[tuple[int, int]] = []
+
+    def step() -> tuple[NavOutput, dict[str, torch.Tensor]]:
+        policy.zero_grad(set_to_none=True)
+        out, _ = run_step(policy, batch)
+        loss = sum(t.where(t.isfinite(), 0.0).square().sum() for t in (out.fused_logits, out.obj_logits))
+        (loss + out.fuse_weight.sum() + out.balance_loss).backward()  # type: ignore[union-attr]
+        return out, {n: p.grad.clone() for n, p in policy.named_parameters() if p.grad is not None}
+
+    readout_index = policy_module.readout_index
+
+    def recording(read: torch.Tensor) -> torch.Tensor:
+        index = readout_index(read)
+        readouts.append((index.shape[1], read.shape[1]))
+        return index
+
+    monkeypatch.setattr(policy_module, "readout_index", recording)
+    pruned, pruned_grads = step()
+    if routing == "token" and position == "ffn":
+        assert readouts == [], "token routing at the FFN routes every token's output: nothing may be skipped"
+    else:
+        assert len(readouts) == 2 and all(r < length for r, length in readouts), "both branches skip tokens"
+    # the reference: the last layers compute every token
+    monkeypatch.setattr(policy_module, "readout_index", lambda read: torch.arange(read.shape[1]).expand_as(read))
+    full, full_grads = step()
+
+    for name in ("global_logits", "local_logits", "fused_logits", "fuse_weight", "obj_logits"):
+        torch.testing.assert_close(getattr(pruned, name), getattr(full, name), atol=1e-5, rtol=1e-4, msg=name)
+    torch.testing.assert_close(pruned.balance_loss, full.balance_loss)
+    assert pruned_grads.keys() == full_grads.keys()
+    for name, grad in full_grads.items():
+        torch.testing.assert_close(pruned_grads[name], grad, atol=1e-5, rtol=1e-4, msg=name)
+
+
 # -- dynamic fusion (hand-made) ------------------------------------------------------------------------------------
 def test_dynamic_fusion_adds_neighbours_and_sends_backtracking_mass_to_far_nodes() -> None:
     # map: 0 stop, 1 current (visited), 2 visited neighbour, 3 unvisited neighbour, 4 unvisited far node, 5 padding

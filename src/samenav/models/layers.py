@@ -199,9 +199,13 @@ class CrossModalLayer(nn.Module):
         self_attn_mask: Tensor | None = None,
         route: RoutingInfo | None = None,
         text_cache: dict | None = None,
+        readout: Tensor | None = None,
     ) -> tuple[Tensor, RoutingInfo | None]:
         """``x`` (B, L, H) visual tokens; ``self_attn_mask`` overrides the plain key mask (graph-aware bias);
         ``text_cache`` (``TextState.cache``) keeps the text keys / values of dense ``W_k`` / ``W_v`` across steps.
+        ``readout`` (B, R) indices: only these tokens' outputs are wanted (the last layer of a branch, whose other
+        outputs no head reads). Every token still gives keys and values to the self-attention, but only the readout
+        tokens query it and go through the FFN; the other positions come back as zeros (see ``supports_readout``).
 
         Returns the new visual tokens and, for token routing, this layer's decision.
         """
@@ -210,11 +214,44 @@ class CrossModalLayer(nn.Module):
         elif self.router is not None and self.position == "kv":
             route = self.router(text, text_mask)
         x = self.cross_attn(x, text, key_mask(text_mask), route, text_cache)
-        x = self.self_attn(x, x, key_mask(mask) if self_attn_mask is None else self_attn_mask)
+        attn_mask = key_mask(mask) if self_attn_mask is None else self_attn_mask
+        if readout is None:
+            queries, query_mask = x, mask
+        else:
+            if not self.supports_readout:
+                raise RuntimeError("a layer whose FFN routes each token cannot skip tokens: it would change the "
+                                   "balance loss")
+            queries, query_mask = gather_tokens(x, readout), mask.gather(1, readout)
+            if attn_mask.shape[2] > 1:  # per-query rows (the graph-aware bias): keep the readout rows
+                attn_mask = attn_mask.gather(2, readout[:, None, :, None].expand(-1, *attn_mask.shape[1:2], -1,
+                                                                                 attn_mask.shape[3]))
+        y = self.self_attn(queries, x, attn_mask)
         if self.router is not None and self.position == "ffn":
-            route = self.router(x, mask)
-        x = self.ffn(x, route, mask) if isinstance(self.ffn, MoEFFN) else self.ffn(x)
-        return x, route if self.router is not None else None
+            route = self.router(y, query_mask)
+        y = self.ffn(y, route, query_mask) if isinstance(self.ffn, MoEFFN) else self.ffn(y)
+        if readout is not None:
+            y = torch.zeros_like(x).scatter(1, readout.unsqueeze(-1).expand(-1, -1, x.shape[-1]), y)
+        return y, route if self.router is not None else None
+
+    @property
+    def supports_readout(self) -> bool:
+        """False for token routing at the FFN: its router (and balance loss) reads every token's output."""
+        return not (self.router is not None and self.position == "ffn")
+
+
+def gather_tokens(x: Tensor, index: Tensor) -> Tensor:
+    """``x[b, index[b]]``: (B, L, H), (B, R) -> (B, R, H)."""
+    return x.gather(1, index.unsqueeze(-1).expand(-1, -1, x.shape[-1]))
+
+
+def readout_index(read: Tensor) -> Tensor:
+    """(B, L) bool of the tokens whose outputs are read -> (B, R) indices, R = the most any sample reads.
+
+    Each row lists its read positions first; a sample that reads fewer is filled up with some of its other
+    positions (computed needlessly, never wrong), so the indices of a row are distinct and ``scatter`` is exact.
+    """
+    order = torch.sort((~read).to(torch.uint8), dim=1, stable=True).indices
+    return order[:, : int(read.sum(dim=1).max())]
 
 
 class ActionHead(nn.Module):
@@ -239,5 +276,7 @@ __all__ = [
     "PanoLayer",
     "TextLayer",
     "biased_key_mask",
+    "gather_tokens",
     "key_mask",
+    "readout_index",
 ]

@@ -25,7 +25,7 @@ from samenav.data.episode import TASKS
 
 from .dropout import Dropout
 from .inputs import NavInputs, NavOutput, PanoramaInputs, PanoramaState, RoutingInfo, TextInputs, TextState
-from .layers import ActionHead, CrossModalLayer, PanoLayer, TextLayer, biased_key_mask
+from .layers import ActionHead, CrossModalLayer, PanoLayer, TextLayer, biased_key_mask, readout_index
 from .moe import INIT_STD, MoEConfig, Router, balance_loss
 from .routing import RoutingFeature
 
@@ -105,14 +105,18 @@ class CrossModalBranch(nn.Module):
         self.router = Router(hidden_size, moe.num_experts, moe.top_k) if moe.state_adaptive else None
 
     def forward(self, x: Tensor, mask: Tensor, text: TextState, self_attn_mask: Tensor | None = None,
-                ) -> tuple[Tensor, dict[str, RoutingInfo]]:
+                read: Tensor | None = None) -> tuple[Tensor, dict[str, RoutingInfo]]:
+        """``read`` (B, L) bool: the tokens whose outputs the heads use; the last layer computes only those
+        (``CrossModalLayer``'s ``readout``), the others come back as zeros. None = every token."""
         routing: dict[str, RoutingInfo] = {}
         route = None
         if self.router is not None and self.routing_feature is not None:
             route = self.router(self.routing_feature(text, x, mask))  # one decision per sample for this step
             routing[self.name] = route
+        last = len(self.layers) - 1
         for i, layer in enumerate(self.layers):
-            x, token_route = layer(x, mask, text.embeds, text.mask, self_attn_mask, route, text.cache)
+            readout = readout_index(read) if i == last and read is not None and layer.supports_readout else None
+            x, token_route = layer(x, mask, text.embeds, text.mask, self_attn_mask, route, text.cache, readout)
             if token_route is not None:
                 routing[f"{self.name}.{i}"] = _flatten_rows(token_route)
         return x, routing
@@ -303,16 +307,22 @@ class SAMEPolicy(nn.Module):
         gb, lb = self.global_branch, self.local_branch
         g_x = nav.gmap_embeds + gb.step_embeddings(nav.gmap_step_ids) + gb.pos_embeddings(nav.gmap_pos_fts)
         graph_bias = gb.graph_bias(nav.gmap_pair_dists.unsqueeze(-1).to(g_x.dtype)).squeeze(-1)
-        g_out, g_routing = gb(g_x, nav.gmap_mask, text, biased_key_mask(nav.gmap_mask, graph_bias))
+        # the heads read node 0 (stop, fusion weight) and the unvisited nodes; the stop token, the candidate views
+        # and the objects of the panorama: the last layer of each branch computes only those
+        first_obj = 1 + nav.num_views
+        g_read = nav.gmap_mask & ~nav.gmap_visited
+        l_read = nav.local_nav_mask.clone()
+        l_read[:, first_obj:] |= nav.local_mask[:, first_obj:]
+        g_read[:, 0] = l_read[:, 0] = True
+        g_out, g_routing = gb(g_x, nav.gmap_mask, text, biased_key_mask(nav.gmap_mask, graph_bias), g_read)
         l_x = nav.local_embeds + lb.pos_embeddings(nav.local_pos_fts)
-        l_out, l_routing = lb(l_x, nav.local_mask, text)
+        l_out, l_routing = lb(l_x, nav.local_mask, text, read=l_read)
 
         fuse_weight = torch.sigmoid(self.fuse_head(torch.cat([g_out[:, 0], l_out[:, 0]], dim=-1)))
         global_logits, local_logits, fused_logits = dynamic_fusion(
             self.global_head(g_out), self.local_head(l_out), fuse_weight,
             nav.gmap_visited, nav.gmap_mask, nav.local_nav_mask, nav.local_to_global,
         )
-        first_obj = 1 + nav.num_views
         if l_out.shape[1] > first_obj:
             obj_logits = self.obj_head(l_out[:, first_obj:]).masked_fill(~nav.local_mask[:, first_obj:], float("-inf"))
         else:
