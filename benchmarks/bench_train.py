@@ -9,7 +9,10 @@ Issue 5's reference measure, ``step``: language encoding + 7 navigation steps, f
 - ``paper``: the 768-hidden paper-size model (``conf/model/duet_base``); goal within 1.25x of its FLOP bound.
 
 The FLOP bound = the step's FLOPs (``torch.utils.flop_counter`` over forward + backward: matmuls and attention)
-divided by the fp32 matmul throughput measured in the same run (best of a few 2048^3 products, torch's threads).
+divided by the fp32 matmul throughput measured in the same run (best of ten 2048^3 products, torch's threads; the
+better of the measurements before and after the steps).
+Our step computes only the outputs the heads read in the last cross-modal layer of each branch, so it does fewer
+FLOPs than DUET's step: ``duet_gflop`` / ``duet_flop_bound_s`` / ``ratio_to_duet_bound`` count DUET's step.
 ``dense_medium``: the dense step with ``matmul_precision=medium`` (bf16 products, fp32 sums: AMX on CPUs that have
 it), against the same fp32 bound.
 
@@ -29,7 +32,8 @@ import json
 import os
 import tempfile
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -53,7 +57,7 @@ CONFIG = {"tiny": "tiny", "small": "small", "paper": "duet_base"}
 AGENT_PARTS = ("env", "batching", "graph_memory", "expert")
 
 
-def matmul_gflops(n: int = 2048, repeats: int = 5) -> float:
+def matmul_gflops(n: int = 2048, repeats: int = 10) -> float:
     """Best fp32 ``n x n @ n x n`` throughput, GFLOP/s, with torch's current thread count."""
     a, b = torch.randn(n, n), torch.randn(n, n)
     a @ b
@@ -130,6 +134,20 @@ def count_flops(fn: Callable[[], torch.Tensor]) -> float:
     return float(counter.get_total_flops())
 
 
+@contextmanager
+def every_token_read() -> Iterator[None]:
+    """The last cross-modal layers compute every token's output, as DUET's step does (``readout_index`` lists all
+    positions): the FLOPs of DUET's own step, the reference the issue's bound is about."""
+    from samenav.models import policy as policy_module
+
+    readout_index = policy_module.readout_index
+    policy_module.readout_index = lambda read: torch.arange(read.shape[1]).expand_as(read)
+    try:
+        yield
+    finally:
+        policy_module.readout_index = readout_index
+
+
 def timed(fn: Callable[[Timers], float], repeats: int) -> tuple[float, dict[str, float]]:
     """Best of ``repeats`` (after one warm-up) with that run's component times."""
     fn(Timers())
@@ -150,7 +168,7 @@ def shares(total: float, parts: dict[str, float]) -> dict[str, Any]:
             "other_share": round(1 - (agent + model) / total, 3)}  # fmt: skip
 
 
-def measure_step(name: str, moe: dict[str, Any] | None, repeats: int, gflops: float) -> dict[str, Any]:
+def measure_step(name: str, moe: dict[str, Any] | None, repeats: int) -> dict[str, Any]:
     config, overrides = STEP_MODELS[name]
     _, env, episodes = reference_setup()
     policy = build(config, overrides, VIEW_DIM, moe)
@@ -171,11 +189,20 @@ def measure_step(name: str, moe: dict[str, Any] | None, repeats: int, gflops: fl
     seconds, parts = timed(run, repeats)
     policy.zero_grad(set_to_none=True)
     flops = count_flops(lambda: reference_step(policy, env, episodes)[0])
-    bound = flops / (gflops * 1e9)
+    policy.zero_grad(set_to_none=True)
+    with every_token_read():
+        duet_flops = count_flops(lambda: reference_step(policy, env, episodes)[0])
     return {"config": config, "overrides": overrides, "moe": moe, "seconds": round(seconds, 4),
-            "gflop": round(flops / 1e9, 2), "matmul_gflops": gflops, "flop_bound_s": round(bound, 4),
-            "ratio_to_bound": round(seconds / bound, 3),
+            "gflop": round(flops / 1e9, 2), "duet_gflop": round(duet_flops / 1e9, 2),
             "achieved_gflops": round(flops / seconds / 1e9, 1), **shares(seconds, parts)}  # fmt: skip
+
+
+def with_bounds(row: dict[str, Any], gflops: float) -> dict[str, Any]:
+    """The FLOP bounds of a step row at ``gflops`` fp32 matmul throughput (ours and DUET's step)."""
+    bound, duet_bound = row["gflop"] / gflops, row["duet_gflop"] / gflops
+    return {**row, "matmul_gflops": gflops, "flop_bound_s": round(bound, 4),
+            "ratio_to_bound": round(row["seconds"] / bound, 3), "duet_flop_bound_s": round(duet_bound, 4),
+            "ratio_to_duet_bound": round(row["seconds"] / duet_bound, 3)}  # fmt: skip
 
 
 def measure_training(size: str, world: Path, moe: dict[str, Any] | None, repeats: int) -> dict[str, Any]:
@@ -257,11 +284,11 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         variants = (("dense", None, "highest"), ("same", moe, "highest"), ("dense_medium", None, "medium"))
         for variant, m, precision in variants:
             with matmul_precision(precision):
-                r = measure_step(name, m, args.repeats, results["matmul_gflops"])
+                r = measure_step(name, m, args.repeats)
             r["matmul_precision"] = precision  # the bound stays the fp32 one: "medium" may go below it
             results["step"][f"{name}/{variant}"] = r
-            print(f"step {name}/{variant}: {r['seconds']:.3f} s, {r['gflop']} GFLOP, bound {r['flop_bound_s']:.3f} s "
-                  f"(x{r['ratio_to_bound']}), agent {r['agent_share']:.0%}", flush=True)  # fmt: skip
+            print(f"step {name}/{variant}: {r['seconds']:.3f} s, {r['gflop']} GFLOP (DUET's step {r['duet_gflop']}), "
+                  f"agent {r['agent_share']:.0%}", flush=True)  # fmt: skip
     with tempfile.TemporaryDirectory() as tmp:
         root = args.world
         if root is None:
@@ -275,6 +302,12 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
             print(f"{size}: {r['train']['iterations_per_s']} it/s (agent {r['train']['agent_share']:.0%}), "
                   f"eval {r['eval']['episodes_per_s']} episodes/s (agent {r['eval']['agent_share']:.0%})", flush=True)
     results["matmul_gflops_after"] = round(matmul_gflops(), 1)  # contention check: both should agree
+    # the bound takes the better measurement: a product slowed by a busy moment would flatter every ratio
+    peak = max(results["matmul_gflops"], results["matmul_gflops_after"])
+    for key, row in results["step"].items():
+        results["step"][key] = r = with_bounds(row, peak)
+        print(f"step {key}: {r['seconds']:.3f} s, bound {r['flop_bound_s']:.3f} s (x{r['ratio_to_bound']}); "
+              f"DUET's step: bound {r['duet_flop_bound_s']:.3f} s (x{r['ratio_to_duet_bound']})", flush=True)
     write(results)
     return results
 
