@@ -223,8 +223,8 @@ class CrossModalLayer(nn.Module):
                                    "balance loss")
             queries, query_mask = gather_tokens(x, readout), mask.gather(1, readout)
             if attn_mask.shape[2] > 1:  # per-query rows (the graph-aware bias): keep the readout rows
-                attn_mask = attn_mask.gather(2, readout[:, None, :, None].expand(-1, *attn_mask.shape[1:2], -1,
-                                                                                 attn_mask.shape[3]))
+                _, heads, _, keys = attn_mask.shape
+                attn_mask = attn_mask.gather(2, readout[:, None, :, None].expand(-1, heads, -1, keys))
         y = self.self_attn(queries, x, attn_mask)
         if self.router is not None and self.position == "ffn":
             route = self.router(y, query_mask)
