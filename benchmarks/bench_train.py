@@ -32,8 +32,7 @@ import json
 import os
 import tempfile
 import time
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -134,20 +133,6 @@ def count_flops(fn: Callable[[], torch.Tensor]) -> float:
     return float(counter.get_total_flops())
 
 
-@contextmanager
-def every_token_read() -> Iterator[None]:
-    """The last cross-modal layers compute every token's output, as DUET's step does (``readout_index`` lists all
-    positions): the FLOPs of DUET's own step, the reference the issue's bound is about."""
-    from samenav.models import policy as policy_module
-
-    readout_index = policy_module.readout_index
-    policy_module.readout_index = lambda read: torch.arange(read.shape[1]).expand_as(read)
-    try:
-        yield
-    finally:
-        policy_module.readout_index = readout_index
-
-
 def timed(fn: Callable[[Timers], float], repeats: int) -> tuple[float, dict[str, float]]:
     """Best of ``repeats`` (after one warm-up) with that run's component times."""
     fn(Timers())
@@ -190,8 +175,9 @@ def measure_step(name: str, moe: dict[str, Any] | None, repeats: int) -> dict[st
     policy.zero_grad(set_to_none=True)
     flops = count_flops(lambda: reference_step(policy, env, episodes)[0])
     policy.zero_grad(set_to_none=True)
-    with every_token_read():
-        duet_flops = count_flops(lambda: reference_step(policy, env, episodes)[0])
+    policy.readout = False  # every token's output in the last cross-modal layers: the FLOPs of DUET's own step
+    duet_flops = count_flops(lambda: reference_step(policy, env, episodes)[0])
+    policy.readout = True
     return {"config": config, "overrides": overrides, "moe": moe, "seconds": round(seconds, 4),
             "gflop": round(flops / 1e9, 2), "duet_gflop": round(duet_flops / 1e9, 2),
             "achieved_gflops": round(flops / seconds / 1e9, 1), **shares(seconds, parts)}  # fmt: skip

@@ -276,8 +276,9 @@ def test_the_last_layer_computes_only_what_the_heads_read_and_nothing_changes(
     else:
         assert len(readouts) == 2 and all(r < length for r, length in readouts), "both branches skip tokens"
     # the reference: the last layers compute every token
-    monkeypatch.setattr(policy_module, "readout_index", lambda read: torch.arange(read.shape[1]).expand_as(read))
+    policy.readout = False
     full, full_grads = step()
+    assert len(readouts) == (0 if routing == "token" and position == "ffn" else 2), "the reference skips nothing"
 
     for name in ("global_logits", "local_logits", "fused_logits", "fuse_weight", "obj_logits"):
         torch.testing.assert_close(getattr(pruned, name), getattr(full, name), atol=1e-5, rtol=1e-4, msg=name)

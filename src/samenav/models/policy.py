@@ -236,6 +236,9 @@ class SAMEPolicy(nn.Module):
         self.moe_config = MoEConfig.from_any(moe)
         self.hidden_size = hidden_size
         self.ddp_safe = ddp_safe
+        # the last cross-modal layer of each branch computes only the outputs the heads read; False computes every
+        # token, as DUET does (same scores and gradients: the reference the tests and benchmarks compare with)
+        self.readout = True
         eps = layer_norm_eps
         self.text_embeddings = TextEmbeddings(vocab_size, hidden_size, max_text_len, type_vocab_size, dropout, eps)
         self.text_layers = nn.ModuleList(
@@ -314,6 +317,8 @@ class SAMEPolicy(nn.Module):
         l_read = nav.local_nav_mask.clone()
         l_read[:, first_obj:] |= nav.local_mask[:, first_obj:]
         g_read[:, 0] = l_read[:, 0] = True
+        if not self.readout:
+            g_read = l_read = None
         g_out, g_routing = gb(g_x, nav.gmap_mask, text, biased_key_mask(nav.gmap_mask, graph_bias), g_read)
         l_x = nav.local_embeds + lb.pos_embeddings(nav.local_pos_fts)
         l_out, l_routing = lb(l_x, nav.local_mask, text, read=l_read)
