@@ -78,15 +78,20 @@ def test_profiles_pick_world_model_and_schedule_together(train_cfg, tmp_path):
         assert Path(cfg.data.world_dir).name == f"world-{cfg.data.world_preset}-seed0"
         assert cfg.data.root is None  # the embedded world, generated on first use
     # the profile's learning rate wins over train.yaml's default (it used to be silently overwritten)
-    assert sizes == {"smoke": ("tiny", 64, 4, 1e-4), "quick": ("small", 64, 100000, 2e-3),
+    assert sizes == {"smoke": ("tiny", 64, 4, 1e-4), "quick": ("small", 64, 1800, 2e-3),
                      "full": ("paper", 768, 20000, 1e-5)}  # fmt: skip
     quick = compose_config("train", ["profile=quick"], tmp_path)
     assert (quick.trainer.accelerator, quick.trainer.devices, quick.trainer.strategy) == ("cpu", 2, "ddp_spawn")
     assert quick.model.attn_dropout == 0.0 and quick.model.dropout == 0.1
-    # quick's rate holds, then decays over the last 30% of its 28 minutes, on a fast machine as on a slow one
+    # quick's rate holds for 70% of its 1800 steps, then decays to 5% as they end (a step budget: no wall clock)
+    assert quick.trainer.max_time is None
+    factor = schedule_factor(quick.optim.schedule, max_steps=quick.trainer.max_steps, timer=None)
+    assert factor(1259) == 1.0 and factor(1800) == pytest.approx(0.05)
+    # quick_time: the same run on its 28-minute wall-clock budget, decaying over the last 30% of that time
+    timed = compose_config("train", ["profile=quick_time"], tmp_path)
     clock = {"used": 0.69}
-    factor = schedule_factor(quick.optim.schedule, max_steps=quick.trainer.max_steps,
-                             timer=Timer(duration=quick.trainer.max_time), used=lambda: clock["used"])  # fmt: skip
+    factor = schedule_factor(timed.optim.schedule, max_steps=timed.trainer.max_steps,
+                             timer=Timer(duration=timed.trainer.max_time), used=lambda: clock["used"])  # fmt: skip
     assert factor(500) == 1.0
     clock["used"] = 1.0
     assert factor(500) == pytest.approx(0.05)
