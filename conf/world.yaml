@@ -11,5 +11,8 @@ seed: 0
 world: {}
 hydra:
   output_subdir: null
+  help:  # `--help`: a usage line first, then the composed config
+    app_name: python -m samenav.world
+    header: "usage: ${hydra.help.app_name} [preset=tiny|small|paper] [out=DIR] [seed=N] [world.KEY=VALUE ...]\n"
   run:
     dir: .

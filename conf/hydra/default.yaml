@@ -10,3 +10,6 @@ job_logging:
   handlers:
     file:
       filename: ${hydra.runtime.output_dir}/${task_name}.log
+help:  # `--help`: a usage line first, then Hydra's list of groups and the composed config
+  app_name: python -m samenav.${task_name}
+  header: "usage: ${hydra.help.app_name} [GROUP=OPTION ...] [KEY=VALUE ...] [-m] [--cfg job]\n"

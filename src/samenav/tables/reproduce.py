@@ -562,7 +562,7 @@ def _terminate(signum: int, frame: Any) -> None:
 def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if any(a in ("-h", "--help", "help") for a in argv):
-        print(__doc__)
+        print(f"usage: python -m samenav.tables.reproduce [KEY=VALUE ...]\n\n{__doc__.strip()}")
         return 0
     command = shlex.join(["python", "-m", "samenav.tables.reproduce", *argv])
     signal.signal(signal.SIGTERM, _terminate)  # so a killed sweep stops its training jobs (see run_jobs)

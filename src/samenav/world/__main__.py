@@ -1,4 +1,5 @@
-"""``python -m samenav.world preset=tiny|small|paper out=DIR seed=N [world.KEY=VALUE ...]`` (Hydra, conf/world.yaml).
+"""``python -m samenav.world preset=tiny|small|paper out=DIR seed=N [world.KEY=VALUE ...]`` — generate a procedural
+world in the DUET data formats (Hydra, conf/world.yaml).
 
 ``world.KEY=VALUE`` overrides one field of the preset (``world.houses.train=8``, ``world.camera.feature_dim=768``).
 Options are checked before Hydra runs so that a typo fails with the list of valid ones.

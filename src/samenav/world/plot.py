@@ -30,6 +30,7 @@ from samenav.world.build import MANIFEST, rebuild_house
 from samenav.world.house import House
 
 OPTIONS = ("scan", "instr_id", "task", "split", "out")
+USAGE = "usage: python -m samenav.world.plot DIR scan=SCAN [instr_id=ID] [task=T] [split=S] [out=PNG]"
 
 
 def find_episode(layout: DataLayout, graphs: Connectivity, instr_id: str, task: str | None = None,
@@ -109,7 +110,7 @@ def draw(graph: NavGraph, house: House | None, episode: Episode | None, out: Pat
 
 def parse(argv: Sequence[str]) -> tuple[Path, dict[str, str]]:
     if not argv or "=" in argv[0]:
-        raise ValueError("usage: python -m samenav.world.plot DIR scan=SCAN [instr_id=ID] [task=T] [split=S] [out=PNG]")
+        raise ValueError(USAGE)
     opts = {}
     for arg in argv[1:]:
         key, sep, value = arg.partition("=")
@@ -136,8 +137,12 @@ def plot(root: Path, scan: str | None = None, instr_id: str | None = None, task:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    args = list(sys.argv[1:] if argv is None else argv)
+    if any(a in ("-h", "--help") for a in args):
+        print(f"{USAGE}\n\n{__doc__.strip()}")
+        return 0
     try:
-        root, opts = parse(list(sys.argv[1:] if argv is None else argv))
+        root, opts = parse(args)
         out = plot(root, opts.get("scan"), opts.get("instr_id"), opts.get("task"), opts.get("split"),
                    Path(opts.get("out", "house.png")))  # fmt: skip
     except (ValueError, KeyError, FileNotFoundError) as e:
