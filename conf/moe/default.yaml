@@ -9,3 +9,7 @@ defaults:
 num_experts: 8
 top_k: 2            # weights renormalised over the chosen k
 balance_coef: 0.8   # lambda of L = L_DAgger + lambda * L_balance (read by the trainer)
+# how routers and steps combine into L_balance (docs/model.md, "Balance loss"): mean (over the routers of a step:
+# the same lambda means the same for every routing), release (the SAME release's pooled form, summed over steps /
+# batch size: use the release's lambda values as they are), sum (over routers: samenav before the mean default)
+balance_reduction: mean

@@ -29,7 +29,7 @@ def test_the_config_groups_hold_every_routing_and_position() -> None:
 def test_the_default_moe_is_same() -> None:
     cfg = compose_config("tiny")
     assert dict(cfg.moe) == {"routing": "multi", "position": "query", "num_experts": 8, "top_k": 2,
-                             "balance_coef": 0.8}
+                             "balance_coef": 0.8, "balance_reduction": "mean"}
 
 
 @pytest.mark.parametrize(("model", "routing", "position"), list(itertools.product(MODELS, ROUTING_TYPES, POSITIONS)))

@@ -7,6 +7,7 @@ import torch
 import torch.nn.functional as F
 
 from samenav.models import POSITIONS, ROUTING_TYPES, MoEConfig, MoEFFN, MoELinear, Router, RoutingInfo, balance_loss
+from samenav.models.moe import balance_objective, combine_balance
 
 
 def decision(probs: torch.Tensor, k: int, mask: torch.Tensor | None = None) -> RoutingInfo:
@@ -74,6 +75,76 @@ def test_balance_loss_matches_the_formula_on_a_hand_made_case() -> None:
     fraction = torch.tensor([0.5, 0.5, 0.0])
     mean_prob = torch.tensor([0.4, 0.4, 0.2])
     assert balance_loss(info).item() == pytest.approx(3 * float((fraction * mean_prob).sum()))
+
+
+# -- combining the routers of a step: lambda means the same for every routing ------------------------------------
+def _router(seed: int, rows: int = 6, experts: int = 4, k: int = 2) -> RoutingInfo:
+    g = torch.Generator().manual_seed(seed)
+    return decision(torch.randn(rows, experts, generator=g).softmax(-1), k)
+
+
+def test_mean_reduction_is_the_mean_of_the_hand_computed_router_losses() -> None:
+    # two routers, top-1 over 3 experts; each loss by hand: N * sum_i F_i D_i
+    a = decision(torch.tensor([[0.7, 0.2, 0.1], [0.1, 0.6, 0.3]]), 1)  # F = (1/2, 1/2, 0), D = (.4, .4, .2)
+    b = decision(torch.tensor([[0.5, 0.3, 0.2], [0.6, 0.1, 0.3]]), 1)  # F = (1, 0, 0),     D = (.55, .2, .25)
+    loss_a, loss_b = 3 * (0.5 * 0.4 + 0.5 * 0.4), 3 * 0.55
+    assert combine_balance({"global": a, "local": b}).item() == pytest.approx((loss_a + loss_b) / 2)
+    assert combine_balance({"global": a, "local": b}, "sum").item() == pytest.approx(loss_a + loss_b)
+
+
+def test_the_same_per_router_balance_gives_the_same_loss_for_token_and_state_routing() -> None:
+    layers = 4
+    info = _router(0)
+    state = {"global": info, "local": info}  # one router per branch
+    token = {f"{branch}.{i}": info for branch in ("global", "local") for i in range(layers)}  # per layer and branch
+    assert combine_balance(token).item() == pytest.approx(combine_balance(state).item())
+    assert combine_balance(state).item() == pytest.approx(balance_loss(info).item())
+    # the old sum weighed token routing `layers` times as much at the same lambda
+    assert combine_balance(token, "sum").item() == pytest.approx(layers * combine_balance(state, "sum").item())
+
+
+def test_sum_reduction_reproduces_the_old_sum_over_routers() -> None:
+    routing = {"global": _router(1), "local": _router(2), "local.0": _router(3, rows=10)}
+    old = sum((balance_loss(i) for i in routing.values()), torch.zeros(()))  # the policy's previous reduction
+    assert torch.equal(combine_balance(routing, "sum"), old)
+
+
+def _release_reference(logits: list[torch.Tensor], num_experts: int, top_k: int) -> torch.Tensor:
+    """The SAME release's load balancing, restated: all routers' logits concatenated, softmax over experts, top-k
+    one-hot (rows, k, E) averaged over rows, times the mean probability, summed, times E (no padding mask)."""
+    cat = torch.cat(logits)
+    probs = cat.softmax(-1)
+    chosen = F.one_hot(probs.topk(top_k, dim=-1).indices, num_experts).float()
+    return num_experts * (chosen.mean(0) * probs.mean(0).unsqueeze(0)).sum()
+
+
+def test_release_reduction_is_the_release_pooled_loss_padding_included() -> None:
+    g = torch.Generator().manual_seed(4)
+    state_logits = [torch.randn(5, 8, generator=g) for _ in range(2)]
+    token_logits = [torch.randn(5 * 7, 8, generator=g) for _ in range(4)]
+    mask = torch.rand(5 * 7, generator=g) > 0.3  # padding: masked by mean / sum, pooled all the same by the release
+    state = {n: decision(lg.softmax(-1), 2) for n, lg in zip(("global", "local"), state_logits, strict=True)}
+    token = {f"b.{i}": decision(lg.softmax(-1), 2, mask) for i, lg in enumerate(token_logits)}
+    for routing, logits in ((state, state_logits), (token, token_logits)):
+        assert combine_balance(routing, "release").item() == pytest.approx(_release_reference(logits, 8, 2).item())
+    uniform = decision(torch.full((4, 8), 1 / 8), 2)
+    assert combine_balance({"global": uniform, "local": uniform}, "release").item() == pytest.approx(2.0)  # k
+
+
+def test_release_objective_sums_steps_over_the_batch_once_per_dagger_rollout() -> None:
+    step_mean = torch.tensor(1.5)
+    assert balance_objective(step_mean, 6, 2, 8, "mean") is step_mean
+    assert balance_objective(step_mean, 6, 2, 8, "sum") is step_mean
+    # release: lambda * sum_t L_t / B for the teacher rollout and again for the sampled one
+    assert balance_objective(step_mean, 6, 2, 8, "release").item() == pytest.approx(2 * (6 * 1.5) / 8)
+    assert balance_objective(step_mean, 6, 1, 8, "release").item() == pytest.approx(6 * 1.5 / 8)
+
+
+def test_unknown_balance_reduction_names_the_choices() -> None:
+    with pytest.raises(ValueError, match=r"balance_reduction 'max'.*mean, sum, release"):
+        MoEConfig(routing="multi", balance_reduction="max")
+    with pytest.raises(ValueError, match="at least one router"):
+        combine_balance({})
 
 
 # -- dispatch / combine --------------------------------------------------------------------------------------------

@@ -196,11 +196,15 @@ def test_dense_policy_has_no_routing_and_zero_balance_loss(tiny_policy: Build) -
     assert out.routing == {} and out.balance_loss.item() == 0.0
 
 
-def test_balance_loss_sums_the_routers_of_the_step(tiny_policy: Build) -> None:
-    from samenav.models import balance_loss
+@pytest.mark.parametrize(("routing", "routers"), [("multi", 2), ("token", 4)])
+def test_balance_loss_is_the_mean_over_the_routers_of_the_step(routing: str, routers: int) -> None:
+    from samenav.models import MoEConfig, balance_loss, build_policy
 
-    out, _ = run_step(tiny_policy("multi").eval(), make_batch())
-    expected = balance_loss(out.routing["global"]) + balance_loss(out.routing["local"])
+    torch.manual_seed(0)
+    policy = build_policy("tiny", moe=MoEConfig(routing=routing), num_local_layers=2, num_global_layers=2)
+    out, _ = run_step(policy.eval(), make_batch())
+    assert len(out.routing) == routers  # state-adaptive: one per branch; token: one per layer and branch (2 x 2)
+    expected = torch.stack([balance_loss(info) for info in out.routing.values()]).mean()
     assert torch.allclose(out.balance_loss, expected)
 
 

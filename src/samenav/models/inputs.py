@@ -110,7 +110,7 @@ class NavOutput:
     fused_logits: Tensor  # (B, N) the action scores over map nodes, index 0 = stop
     fuse_weight: Tensor  # (B,) the dynamic fusion weight w of the global branch
     obj_logits: Tensor | None  # (B, K) object grounding scores (REVERIE / SOON), padding masked to -inf
-    balance_loss: Tensor  # () Eq. 7-9 summed over the routers used at this step (0 for dense)
+    balance_loss: Tensor  # () Eq. 7-9 over the routers used at this step, moe.balance_reduction (0 for dense)
     routing: dict[str, RoutingInfo]  # keyed by router name, e.g. "local", "global" (token routing: per layer)
 
 

@@ -32,6 +32,7 @@ from .inputs import RoutingInfo
 ROUTING_TYPES: tuple[str, ...] = ("none", "token", "task", "text", "text_task", "multi", "multi_task")
 STATE_ROUTING_TYPES: tuple[str, ...] = ("task", "text", "text_task", "multi", "multi_task")
 POSITIONS: tuple[str, ...] = ("query", "kv", "ffn")
+BALANCE_REDUCTIONS: tuple[str, ...] = ("mean", "sum", "release")
 INIT_STD = 0.02  # BERT's initializer_range
 
 
@@ -40,6 +41,9 @@ class MoEConfig:
     """The ``moe`` config node: which routing feature, where the experts sit, how many, top-k.
 
     ``balance_coef`` (lambda of the total loss) is read by the trainer; it is kept here so the node round-trips.
+    ``balance_reduction`` says how the routers of a step (and the steps of a rollout) combine into the one loss
+    lambda multiplies (``combine_balance``, ``balance_objective``): ``mean`` makes lambda mean the same for every
+    routing, ``release`` is the SAME release's form, ``sum`` the sum over routers of earlier samenav versions.
     """
 
     routing: str = "none"
@@ -47,12 +51,16 @@ class MoEConfig:
     num_experts: int = 8
     top_k: int = 2
     balance_coef: float = 0.8
+    balance_reduction: str = "mean"
 
     def __post_init__(self) -> None:
         if self.routing not in ROUTING_TYPES:
             raise ValueError(f"unknown MoE routing {self.routing!r}; valid choices: {', '.join(ROUTING_TYPES)}")
         if self.position not in POSITIONS:
             raise ValueError(f"unknown MoE position {self.position!r}; valid choices: {', '.join(POSITIONS)}")
+        if self.balance_reduction not in BALANCE_REDUCTIONS:
+            raise ValueError(f"unknown moe.balance_reduction {self.balance_reduction!r}; valid choices: "
+                             f"{', '.join(BALANCE_REDUCTIONS)}")
         if self.enabled and not 1 <= self.top_k <= self.num_experts:
             raise ValueError(f"need 1 <= top_k <= num_experts, got top_k={self.top_k}, num_experts={self.num_experts}")
 
@@ -129,6 +137,45 @@ def balance_loss(info: RoutingInfo) -> Tensor:
     fraction = chosen.mean(dim=0) / top_k  # F_i
     mean_prob = probs.mean(dim=0)  # D_i
     return num_experts * (fraction * mean_prob).sum()
+
+
+def combine_balance(routing: Mapping[str, RoutingInfo], reduction: str = "mean") -> Tensor:
+    """The balance loss of one step from the decisions of every router used at it (``NavOutput.routing``).
+
+    * ``mean``: the mean of ``balance_loss`` over the routers. State-adaptive routing has one router per branch
+      (2), token routing one per layer and branch (2 x layers); the mean gives 1.0 at uniform routing for both, so a
+      lambda weighs the same per-router balance equally whatever the routing.
+    * ``sum``: the sum over routers (samenav before the ``mean`` default): 2 at uniform for state-adaptive routing,
+      2 x layers for token routing.
+    * ``release``: the SAME release's form: the rows of all routers pooled into one Switch loss (padding rows
+      included: the release passes no mask) in HF Mixtral's scale, ``k`` at uniform: ``k * balance_loss(pooled)``.
+    """
+    if reduction not in BALANCE_REDUCTIONS:
+        raise ValueError(f"unknown balance reduction {reduction!r}; valid choices: {', '.join(BALANCE_REDUCTIONS)}")
+    infos = list(routing.values())
+    if not infos:
+        raise ValueError("combine_balance needs at least one router's decision (a dense model has no balance loss)")
+    if reduction == "release":
+        pooled = RoutingInfo(
+            probs=torch.cat([i.probs.reshape(-1, i.probs.shape[-1]) for i in infos]),
+            topk_idx=torch.cat([i.topk_idx.reshape(-1, i.topk_idx.shape[-1]) for i in infos]),
+            topk_weight=torch.cat([i.topk_weight.reshape(-1, i.topk_weight.shape[-1]) for i in infos]),
+        )
+        return pooled.topk_idx.shape[-1] * balance_loss(pooled)
+    losses = torch.stack([balance_loss(info) for info in infos])
+    return losses.mean() if reduction == "mean" else losses.sum()
+
+
+def balance_objective(step_mean: Tensor, num_steps: int, rollouts: int, batch_size: int, reduction: str) -> Tensor:
+    """The term lambda multiplies, from the rollout's mean over its steps of ``combine_balance``.
+
+    ``mean`` / ``sum``: that mean, once per training batch (both DAgger rollouts share one joint rollout).
+    ``release``: as the SAME release weighs it: the sum over steps, divided by the batch size of one rollout, once
+    per DAgger rollout (teacher and sampled each add ``lambda * sum_t L_t / B``, whatever their CE weights).
+    """
+    if reduction != "release":
+        return step_mean
+    return step_mean * (num_steps * rollouts / batch_size)
 
 
 def _group_by_expert(idx: Tensor, weight: Tensor, num_experts: int) -> tuple[Tensor, Tensor, list[int]]:
@@ -338,6 +385,7 @@ def expert_parameters(module: nn.Module) -> list[tuple[str, nn.Parameter]]:
 
 
 __all__ = [
+    "BALANCE_REDUCTIONS",
     "POSITIONS",
     "ROUTING_TYPES",
     "STATE_ROUTING_TYPES",
@@ -347,6 +395,8 @@ __all__ = [
     "MoELinear",
     "Router",
     "balance_loss",
+    "balance_objective",
+    "combine_balance",
     "dispatch",
     "expert_parameters",
 ]

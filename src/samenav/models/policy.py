@@ -26,7 +26,7 @@ from samenav.data.episode import TASKS
 from .dropout import Dropout
 from .inputs import NavInputs, NavOutput, PanoramaInputs, PanoramaState, RoutingInfo, TextInputs, TextState
 from .layers import ActionHead, CrossModalLayer, PanoLayer, TextLayer, biased_key_mask, readout_index
-from .moe import INIT_STD, MoEConfig, Router, balance_loss
+from .moe import INIT_STD, MoEConfig, Router, combine_balance
 from .routing import RoutingFeature
 
 log = logging.getLogger(__name__)
@@ -336,7 +336,8 @@ class SAMEPolicy(nn.Module):
                 fused_logits = fused_logits + _zero_touch(self.obj_head)
 
         routing = {**g_routing, **l_routing}
-        loss = sum((balance_loss(info) for info in routing.values()), fused_logits.new_zeros(()))
+        reduction = self.moe_config.balance_reduction
+        loss = combine_balance(routing, reduction) if routing else fused_logits.new_zeros(())
         return NavOutput(
             global_logits=global_logits,
             local_logits=local_logits,

@@ -5,8 +5,9 @@ teacher forcing along the reference path (weight ``algo.teacher_weight``, 0.2 fo
 samples its actions with "spl" expert labels (``algo.sample_weight``, 1.0). Both see the same weights, so they run
 as one rollout of two copies of the batch (one mode per copy), which on the CPU costs far less than two. Per
 rollout the loss is navigation CE + ``algo.obj_weight`` x object-grounding CE, each over its own copy; the MoE
-balance loss of the joint rollout (both copies' routing decisions, averaged over its steps) is added with
-``balance_coef`` (paper: L = L_DAgger + lambda L_balance).
+balance loss of the joint rollout (both copies' routing decisions, averaged over its steps; ``moe.balance_reduction``
+says how routers and steps combine, ``samenav.models.moe.balance_objective``) is added with ``balance_coef``
+(paper: L = L_DAgger + lambda L_balance).
 
 Determinism: every training step reseeds torch / numpy / random from (seed, global step, rank), so a step's
 dropout masks and sampled actions do not depend on what ran before it (validation, a restart). Together with the
@@ -35,6 +36,7 @@ from lightning.pytorch.callbacks import Timer
 from omegaconf import DictConfig, OmegaConf
 
 from samenav.data.episode import Episode
+from samenav.models.moe import balance_objective
 from samenav.train.errors import NonFiniteLossError
 from samenav.train.evaluate import continuous_world_for, policy_predictions, score_split
 from samenav.train.results import SCORE_METRIC, selection_score
@@ -252,7 +254,8 @@ class NavLightningModule(L.LightningModule):
             parts[f"{mode}_nav"] = float(nav.detach())
             parts[f"{mode}_obj"] = float(obj.detach())
         self.routing_train.add(out.routing, out.routing_active, out.task_ids)
-        balance = out.balance_loss
+        balance = balance_objective(out.balance_loss, out.num_steps, len(groups), n,
+                                    self.policy.moe_config.balance_reduction)
         loss = loss + self.balance_coef * balance
         parts["balance"] = float(balance.detach())
         self.last_batch = {"step": self.global_step, "task": task, "parts": parts}
