@@ -16,7 +16,7 @@ defaults:
 task_name: eval
 seed: 0
 torch_threads: null         # intra-op CPU threads (null = torch's default); 1 on a busy shared machine
-matmul_precision: highest   # fp32 matmuls in fp32; medium = bf16 products, fp32 sums (2.4-2.8x on AMX CPUs; GPUs: TF32 at high)
+matmul_precision: highest   # fp32 matmuls in fp32; medium = bf16 products, fp32 sums (CPUs with bf16 units); GPUs: TF32 at high
 policy: checkpoint         # checkpoint | random
 ckpt: null                 # required for policy=checkpoint
 use_ckpt_config: true      # build the model from the checkpoint's own model/moe config (else from cfg.model/cfg.moe)

@@ -1,4 +1,4 @@
-# The paper's seven-task mixture (REFERENCE §4): one task per batch, drawn with
+# The paper's seven-task mixture (docs/architecture.md): one task per batch, drawn with
 # ScaleVLN : R2R : RxR-EN : CVDN : REVERIE : SOON : ObjectNav = 10 : 1 : 1 : 1 : 1 : 1 : 2.
 _target_: samenav.data.datamodule.NavDataModule
 root: null                 # a DUET-style data folder; null = the embedded world under world_dir (generated on first use)

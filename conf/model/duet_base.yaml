@@ -1,4 +1,4 @@
-# Paper size: the DUET backbone of SAME (REFERENCE.md §3). Loads DUET / ScaleVLN / SAME checkpoints 1:1
+# Paper size: the DUET backbone of SAME (docs/model.md). Loads DUET / ScaleVLN / SAME checkpoints 1:1
 # (python -m samenav.convert). The MoE part comes from the `moe` node: instantiate(cfg.model, moe=cfg.moe).
 _target_: samenav.models.policy.SAMEPolicy
 hidden_size: 768

@@ -1,5 +1,5 @@
 # @package _global_
-# The paper's sizes (REFERENCE §3-4): paper world, 768-hidden DUET backbone, batch 16, 20k iterations, lr 1e-5.
+# The paper's sizes (docs/model.md, docs/architecture.md): paper world, 768-hidden DUET backbone, batch 16, 20k iterations, lr 1e-5.
 # Meant for a GPU (trainer=gpu) or a cluster (trainer=ddp).
 defaults:
   - override /model: duet_base

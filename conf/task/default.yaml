@@ -1,4 +1,4 @@
-# Step budgets per task (REFERENCE §4): training rollouts / evaluation rollouts.
+# Step budgets per task (DUET / SAME's defaults, docs/architecture.md): training rollouts / evaluation rollouts.
 r2r: {max_steps_train: 15, max_steps_eval: 15}
 scalevln: {max_steps_train: 15, max_steps_eval: 15}
 rxr_en: {max_steps_train: 20, max_steps_eval: 30}

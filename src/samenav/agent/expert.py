@@ -21,7 +21,7 @@ IGNORE_INDEX = -100  # torch's cross-entropy default: steps of finished episodes
 
 # Tasks whose success is defined by a set of goal viewpoints: the expert heads to (and stops at) the nearest one.
 # Elsewhere the goal is the reference path's end, as in DUET (whose REVERIE/SOON teacher also uses the path end;
-# we follow REFERENCE §4 and treat every goal viewpoint as the goal for the set-valued tasks).
+# we follow SAME's recipe and treat every goal viewpoint as the goal for the set-valued tasks).
 GOAL_SET_TASKS: frozenset[str] = frozenset({"reverie", "soon", "cvdn", "objnav"})
 
 

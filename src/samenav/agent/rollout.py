@@ -56,7 +56,7 @@ if TYPE_CHECKING:
 Mode = Literal["teacher", "sample", "argmax"]
 MODES: tuple[str, ...] = ("teacher", "sample", "argmax")
 
-# REFERENCE §4 (R2R-CE: §5's high-level budget; ScaleVLN: R2R-style augmentation).
+# DUET / SAME's step budgets (docs/architecture.md; R2R-CE: its high-level budget; ScaleVLN: as R2R).
 MAX_STEPS: Mapping[str, Mapping[str, int]] = MappingProxyType(
     {
         "train": MappingProxyType(

@@ -1,4 +1,4 @@
-"""Navigation and grounding metrics (REFERENCE.md §2) as pure functions of viewpoint lists and a NavGraph.
+"""Navigation and grounding metrics (defined in docs/data.md) as pure functions of viewpoint lists and a NavGraph.
 
 Conventions follow the reference evaluations (VLN-DUET, VLN-HAMT NDH, RxR/r4r, the SOON and SAME releases) so that
 the numbers agree with them on the same inputs: distances are shortest-path distances on the full scan graph, path

@@ -1,4 +1,4 @@
-"""HDF5 feature stores for views and objects, keyed ``f"{scan}_{viewpoint}"`` (REFERENCE.md §1).
+"""HDF5 feature stores for views and objects, keyed ``f"{scan}_{viewpoint}"`` (docs/formats.md).
 
 The file is opened on first read and once per process: a handle inherited through ``fork`` (dataloader workers) is
 never reused, the child reopens its own. Reads go through a bounded LRU cache of read-only arrays, so a long run

@@ -1,4 +1,4 @@
-"""MatterSim's discretised view geometry (REFERENCE.md §1), vectorised.
+"""MatterSim's discretised view geometry (docs/formats.md), vectorised.
 
 36 views = 12 headings x 3 elevations, ``view_index = heading_step + 12 * row``; row 0 looks 30 deg down, row 1 at
 the horizon, row 2 30 deg up. Heading 0 faces +y and grows turning right (clockwise seen from above), so a point at

@@ -1,6 +1,6 @@
 """Navigation graphs of the Matterport3D connectivity files, with all-pairs shortest paths as arrays.
 
-A scan's graph is read once from ``{scan}_connectivity.json`` (REFERENCE.md §1): only ``included`` viewpoints are
+A scan's graph is read once from ``{scan}_connectivity.json`` (docs/formats.md): only ``included`` viewpoints are
 nodes, edge i-j exists iff ``included[i] and unobstructed[j] and included[j]`` and must be symmetric, edges weigh
 their 3D Euclidean length, positions are ``pose[3], pose[7], pose[11]``. Distances and next hops for every pair are
 computed once per scan (vectorised Floyd–Warshall), so metrics, the expert and the environment only index arrays.

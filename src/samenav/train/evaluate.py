@@ -217,7 +217,7 @@ def evaluate_all(
 
 
 def eval_max_steps(task_cfg: Mapping[str, Any] | None, tasks: Sequence[str]) -> dict[str, int]:
-    """Evaluation step budget per task: the ``task`` config, else REFERENCE §4's defaults."""
+    """Evaluation step budget per task: the ``task`` config, else DUET / SAME's (``rollout.MAX_STEPS``)."""
     from samenav.agent.rollout import MAX_STEPS
 
     out = {}

@@ -26,7 +26,7 @@ from samenav.data.tokenizer import BertTokenizer
 
 __all__ = ["MAX_TOKENS", "read_episodes", "reverie_obj2vps"]
 
-# Instruction budget per task, [CLS] and [SEP] included (DUET / HAMT / SAME defaults, REFERENCE.md section 1).
+# Instruction budget per task, [CLS] and [SEP] included (DUET / HAMT / SAME defaults, docs/formats.md).
 MAX_TOKENS: Mapping[str, int] = {
     "r2r": 200,
     "rxr_en": 250,

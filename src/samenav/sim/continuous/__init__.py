@@ -1,4 +1,4 @@
-"""Continuous environment for the procedural world (R2R-CE, evaluation only; REFERENCE §5).
+"""Continuous environment for the procedural world (R2R-CE, evaluation only; docs/continuous.md).
 
 - ``space``: walls, sliding motion (STOP / FORWARD 0.25 m / TURN 15 deg), stair pads.
 - ``waypoints``: the non-learned candidate waypoint predictor (120 x 12 heat map from free-space depth, NMS).

@@ -1,12 +1,12 @@
 """R2R-CE metrics of low-level paths: TL, NE, SR, OSR, SPL, nDTW, SDTW with free-space geodesic distances.
 
-Conventions (REFERENCE §2, VLN-CE): the agent's path is its sequence of distinct low-level positions; TL sums the
+Conventions (docs/data.md, VLN-CE): the agent's path is its sequence of distinct low-level positions; TL sums the
 straight steps between them (a stair flight counts one floor height); NE = geodesic(final, goal); SR = NE < 3.0 m;
 OSR = some position within 3.0 m; SPL = SR * L / max(TL, L, 0.01) with L = geodesic(start, goal) (VLN-CE's
 definition; the annotation's ``geodesic_distance`` is the graph path length, kept only for reference);
 nDTW = exp(-DTW / (3.0 * |R|)) against the reference path *densified* to a point every 0.25 m (VLN-CE scores
 against the dense locations of its ground-truth follower, so |R| counts low-level positions on both sides) with
-geodesic costs (VLN-CE uses straight-line costs; REFERENCE §5 asks for geodesics): exact straight lines where a
+geodesic costs (VLN-CE uses straight-line costs; R2R-CE distances here are geodesics): exact straight lines where a
 path point sees a reference point, else the shorter way through either end of the reference segment (an upper
 bound, exact when the geodesic passes an end). The DTW / nDTW / SPL arithmetic is ``samenav.metrics.navigation``'s,
 fed with a cost matrix instead of a graph.

@@ -4,7 +4,7 @@ Why this shape: the generator keeps each floor's walls as 2D segments with door 
 a continuous agent needs to collide with; heights only matter at the stairs. Coordinates are MatterSim's (z up,
 metres, heading 0 facing +y and growing clockwise seen from above); a position is ``(x, y)`` plus a floor index.
 
-Motion (VLN-CE's action space, REFERENCE §5): STOP, FORWARD 0.25 m, TURN_LEFT / TURN_RIGHT 15 deg. A forward step is
+Motion (VLN-CE's action space): STOP, FORWARD 0.25 m, TURN_LEFT / TURN_RIGHT 15 deg. A forward step is
 split into short sub-steps; a sub-step that would bring the agent's centre closer than ``agent_radius`` to a wall (or
 cross one) is replaced by its projection on that wall's direction (sliding), and the step ends where even that is
 blocked. Doors are gaps in the segments, so they need no special case.
