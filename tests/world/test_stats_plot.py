@@ -46,6 +46,6 @@ def test_plot_draws_a_png(tiny_world: Path, tmp_path: Path, capsys: pytest.Captu
     out = plot(tiny_world, instr_id="1_0", task="r2r", out=tmp_path / "h.png")
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert plot_main([str(tiny_world), "instr_id=1_0", "colour=red"]) == 2
-    assert "valid options: scan, instr_id, task, split, out" in capsys.readouterr().err
+    assert "valid options: scan, instr_id, task, split, preds, out" in capsys.readouterr().err
     assert plot_main([str(tiny_world), "scan=nowhere"]) == 2
     assert "scan 'nowhere' has no connectivity" in capsys.readouterr().err

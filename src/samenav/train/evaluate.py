@@ -29,6 +29,7 @@ from samenav.train.routing_stats import RoutingStats
 log = logging.getLogger(__name__)
 
 OBJECT_TASKS = frozenset({"reverie", "soon"})
+PROGRESS_EVERY_S = 15.0  # evaluation logs `episodes i/N` at most this often per task and split
 
 
 def submission_entry(
@@ -200,8 +201,12 @@ def evaluate_all(
             start = time.perf_counter()
             env = res.env(task)
             preds: list[dict[str, Any]] = []
+            shown = start
             for lo in range(0, len(episodes), batch_size):
                 preds.extend(predict(env, episodes[lo : lo + batch_size], max_steps.get(task)))
+                if time.perf_counter() - shown >= PROGRESS_EVERY_S and len(preds) < len(episodes):
+                    shown = time.perf_counter()  # predictions are host lists already: this adds no device sync
+                    log.info("%s %s: episodes %d/%d", split, task, len(preds), len(episodes))
             elapsed = time.perf_counter() - start
             if out_dir is not None:
                 atomic_write_json(Path(out_dir) / f"submit_{task}_{split}.json", preds)
@@ -212,7 +217,7 @@ def evaluate_all(
                     per_split.setdefault(split, {})[task] = nspl
             if timings is not None:
                 timings[f"{split}/{task}"] = len(episodes) / max(elapsed, 1e-9)
-            log.info("%s %s: %d episodes in %.1f s", split, task, len(episodes), elapsed)
+            log.info("%s %s: episodes %d/%d in %.1f s", split, task, len(preds), len(episodes), elapsed)
     return add_scores(metrics, per_split)
 
 

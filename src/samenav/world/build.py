@@ -177,6 +177,7 @@ def _write(cfg: WorldConfig, out: Path, seed: int) -> None:
     scans: list[str] = []
     houses_by_split: dict[str, list[str]] = {}
     index = 0
+    total = sum(cfg.houses.get(split, 0) for split in HOUSE_SPLITS)  # for the `house i/N` progress lines
     with (
         ViewFeatureWriter(layout.path("view_features"), cfg.camera.compression) as views,
         ObjectFeatureWriter(layout.object_features("reverie"), "reverie", cfg.camera.reverie_max_objects) as rv_objs,
@@ -202,8 +203,8 @@ def _write(cfg: WorldConfig, out: Path, seed: int) -> None:
                 _house_episodes(ctx, cfg, ann, {s: (i, n) for s in EPISODE_SPLITS[split]})
                 scans.append(house.scan)
                 houses_by_split[split].append(house.scan)
-                log.info("house %d (%s): %s, %d viewpoints, %d objects", house.index, split, house.scan,
-                         house.num_viewpoints, len(house.objects))  # fmt: skip
+                log.info("house %d/%d (%s): %s, %d viewpoints, %d objects, %.0f s", index, total, split, house.scan,
+                         house.num_viewpoints, len(house.objects), time.perf_counter() - start)  # fmt: skip
     write_scans(layout.connectivity, scans)
     write_json(layout.path("reverie_bboxes"), bboxes)
     counts = _write_annotations(layout, ann)

@@ -1,17 +1,21 @@
 """Top-down picture of a house with an episode's path: rooms, walls, doors, viewpoints, edges, objects.
 
-    python -m samenav.world.plot DIR scan=SCAN [instr_id=ID] [task=r2r] [split=...] [out=house.png]
+    python -m samenav.world.plot DIR scan=SCAN [instr_id=ID] [task=r2r] [split=...] [preds=FILE] [out=house.png]
 
 For a generated world the house geometry is rebuilt from ``world.json`` (rooms and objects are not in the data
-files); for real data only the navigation graph is drawn. One panel per floor; the path is drawn in red from the
-start (circle) to its end (star), goal viewpoints are ringed in green.
+files); for real data only the navigation graph is drawn. One panel per floor; the reference path is drawn in red
+from the start (circle) to its end (star), goal viewpoints are ringed in green. ``preds=FILE`` (a submission,
+``submit_{task}_{split}.json``) overlays the agent's predicted path for ``instr_id`` in orange, dashed, with a cross
+where the agent stopped; a submission of another task, split or world is refused before anything is drawn.
 """
 
 from __future__ import annotations
 
 import itertools
+import json
+import re
 import sys
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import matplotlib
@@ -19,6 +23,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.figure import Figure
 from matplotlib.patches import Rectangle
 
 from samenav.data.episode import SPLITS, TASKS, Episode
@@ -29,8 +34,10 @@ from samenav.world import catalog
 from samenav.world.build import MANIFEST, rebuild_house
 from samenav.world.house import House
 
-OPTIONS = ("scan", "instr_id", "task", "split", "out")
-USAGE = "usage: python -m samenav.world.plot DIR scan=SCAN [instr_id=ID] [task=T] [split=S] [out=PNG]"
+OPTIONS = ("scan", "instr_id", "task", "split", "preds", "out")
+USAGE = "usage: python -m samenav.world.plot DIR scan=SCAN [instr_id=ID] [task=T] [split=S] [preds=FILE] [out=PNG]"
+SUBMISSION_NAME = re.compile(r"submit_(?P<task>[a-z0-9_]+?)_(?P<split>train|val_seen|val_unseen|test)\.json$")
+PRED_COLOUR = "tab:orange"
 
 
 def find_episode(layout: DataLayout, graphs: Connectivity, instr_id: str, task: str | None = None,
@@ -49,6 +56,54 @@ def find_episode(layout: DataLayout, graphs: Connectivity, instr_id: str, task: 
     raise KeyError(f"no episode with instr_id {instr_id!r} in tasks {', '.join(tasks)} / splits {', '.join(splits)}")
 
 
+def load_predictions(path: Path) -> dict[str, dict]:
+    """A submission file (a JSON list of ``{"instr_id", "trajectory": [[vp, heading, elevation], ...]}``) by id."""
+    try:
+        data = json.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise FileNotFoundError(f"preds {path}: no such file") from None
+    except ValueError as e:
+        raise ValueError(f"preds {path}: not JSON ({e})") from None
+    if not isinstance(data, list):
+        raise ValueError(f"preds {path}: expected a list of predictions, got {type(data).__name__}")
+    out: dict[str, dict] = {}
+    for i, entry in enumerate(data):
+        if not isinstance(entry, Mapping) or "instr_id" not in entry or not isinstance(entry.get("trajectory"), list):
+            raise ValueError(f"preds {path}: entry {i} needs 'instr_id' and a 'trajectory' list")
+        out[str(entry["instr_id"])] = dict(entry)
+    return out
+
+
+def check_prediction(path: Path, preds: Mapping[str, Mapping], episode: Episode, graph: NavGraph,
+                     split: str | None = None) -> list[str]:  # fmt: skip
+    """The predicted viewpoints of ``episode`` in ``preds``, after checking that the submission belongs to it.
+
+    Raises ``ValueError`` naming the file when it is a submission of another task or split (its file name says so),
+    has no prediction for the episode, or does not start at the episode's start viewpoint in its house (another
+    split or world): an overlay of someone else's path would look plausible and mislead.
+    """
+    m = SUBMISSION_NAME.search(Path(path).name)
+    if m and m["task"] != episode.task:
+        raise ValueError(f"preds {path} is a submission for task {m['task']}, the episode is {episode.task}")
+    if m and split is not None and m["split"] != split:
+        raise ValueError(f"preds {path} is a submission for split {m['split']}, the episode is in {split}")
+    entry = preds.get(episode.instr_id)
+    if entry is None:
+        raise ValueError(f"preds {path} has no prediction for instr_id {episode.instr_id!r} "
+                         f"({len(preds)} predictions; a submission of another task, split or world?)")  # fmt: skip
+    vps = [str(step[0]) for step in entry["trajectory"] if isinstance(step, Sequence) and step]
+    if not vps:
+        raise ValueError(f"preds {path}: instr_id {episode.instr_id!r} has an empty trajectory")
+    unknown = [v for v in vps if v not in graph.index]
+    if unknown:
+        raise ValueError(f"preds {path}: instr_id {episode.instr_id!r} visits viewpoint {unknown[0]!r}, not in scan "
+                         f"{graph.scan} (a submission for another world or split?)")  # fmt: skip
+    if vps[0] != episode.start_vp:
+        raise ValueError(f"preds {path}: instr_id {episode.instr_id!r} starts at {vps[0]!r}, the episode at "
+                         f"{episode.start_vp!r} (a submission for another world or split?)")  # fmt: skip
+    return vps
+
+
 def _floors(graph: NavGraph, house: House | None) -> np.ndarray:
     if house is not None:
         return np.asarray(house.vp_floor)
@@ -56,7 +111,24 @@ def _floors(graph: NavGraph, house: House | None) -> np.ndarray:
     return np.round(z / 3.0).astype(int)  # MP3D storeys are ~3 m apart
 
 
-def draw(graph: NavGraph, house: House | None, episode: Episode | None, out: Path) -> Path:
+def _polyline(pos: np.ndarray, floors: np.ndarray, idx: Sequence[int], level: int) -> np.ndarray:
+    """(x, y) of the path's segments that touch ``level``, NaN rows between runs (one line per panel)."""
+    xy: list[np.ndarray] = []
+    for a, b in itertools.pairwise(idx):
+        if a == b or level not in (floors[a], floors[b]):
+            continue
+        if xy and not np.array_equal(xy[-1], pos[a, :2]):
+            xy.append(np.full(2, np.nan))
+        if not xy or np.isnan(xy[-1]).any():
+            xy.append(pos[a, :2])
+        xy.append(pos[b, :2])
+    return np.asarray(xy, dtype=np.float64).reshape(-1, 2)
+
+
+def figure(graph: NavGraph, house: House | None, episode: Episode | None, predicted: Sequence[str] | None = None,
+           title: str | None = None) -> Figure:  # fmt: skip
+    """The top-down figure: house, graph, the episode's reference path and, with ``predicted`` viewpoints, the
+    agent's path (one orange line per floor panel, labelled ``predicted``; a cross where it stopped)."""
     floors = _floors(graph, house)
     levels = sorted(set(floors.tolist()))
     fig, axes = plt.subplots(1, len(levels), figsize=(7 * len(levels), 6), squeeze=False)
@@ -97,15 +169,45 @@ def draw(graph: NavGraph, house: House | None, episode: Episode | None, out: Pat
                 ax.scatter(*pos[idx[-1], :2], s=160, marker="*", color="red", zorder=5)
             goals = [graph.index[v] for v in episode.goal_vps if v in graph.index and floors[graph.index[v]] == level]
             ax.scatter(pos[goals, 0], pos[goals, 1], s=80, facecolors="none", edgecolors="green", lw=1.5, zorder=5)
+        if predicted:
+            pidx = [graph.index[v] for v in predicted]
+            xy = _polyline(pos, floors, pidx, level)
+            ax.plot(xy[:, 0], xy[:, 1], color=PRED_COLOUR, lw=1.8, ls="--", zorder=6, label="predicted")
+            if floors[pidx[-1]] == level:
+                ax.scatter(*pos[pidx[-1], :2], s=120, marker="X", color=PRED_COLOUR, edgecolors="k", lw=0.6,
+                           zorder=7, label="stopped")  # fmt: skip
+            ax.legend(handles=_legend(), fontsize=7, loc="best")
         ax.set_aspect("equal")
         ax.set_title(f"{graph.scan} floor {level}")
-    if episode is not None:
+    if title is not None:
+        fig.suptitle(title, fontsize=8, wrap=True)
+    elif episode is not None:
         text = episode.instruction if len(episode.instruction) < 400 else episode.instruction[:397] + "..."
         fig.suptitle(f"{episode.task} {episode.instr_id}: {text}", fontsize=8, wrap=True)
+    return fig
+
+
+def _legend() -> list:
+    from matplotlib.lines import Line2D
+
+    return [Line2D([], [], color="red", lw=2.2, label="reference"),
+            Line2D([], [], color=PRED_COLOUR, lw=1.8, ls="--", label="predicted"),
+            Line2D([], [], color=PRED_COLOUR, marker="X", ls="none", mec="k", label="stopped"),
+            Line2D([], [], color="green", marker="o", mfc="none", ls="none", label="goal")]  # fmt: skip
+
+
+def save(fig: Figure, out: Path, dpi: int = 130) -> Path:
+    out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=130, bbox_inches="tight")
+    fig.savefig(out, dpi=dpi, bbox_inches="tight")
     plt.close(fig)
     return out
+
+
+def draw(graph: NavGraph, house: House | None, episode: Episode | None, out: Path,
+         predicted: Sequence[str] | None = None) -> Path:  # fmt: skip
+    """:func:`figure`, saved as a PNG at ``out``."""
+    return save(figure(graph, house, episode, predicted), out)
 
 
 def parse(argv: Sequence[str]) -> tuple[Path, dict[str, str]]:
@@ -121,7 +223,13 @@ def parse(argv: Sequence[str]) -> tuple[Path, dict[str, str]]:
 
 
 def plot(root: Path, scan: str | None = None, instr_id: str | None = None, task: str | None = None,
-         split: str | None = None, out: Path = Path("house.png")) -> Path:  # fmt: skip
+         split: str | None = None, out: Path = Path("house.png"), preds: Path | None = None) -> Path:  # fmt: skip
+    if preds is not None:
+        if not instr_id:
+            raise ValueError("preds=FILE needs instr_id=... (the episode whose predicted path to draw)")
+        m = SUBMISSION_NAME.search(Path(preds).name)
+        task = task or (m["task"] if m else None)  # a submission's name says which task and split it is for
+        split = split or (m["split"] if m else None)
     layout = DataLayout(root)
     graphs = Connectivity.load(layout.connectivity)
     episode = find_episode(layout, graphs, instr_id, task, split) if instr_id else None
@@ -132,8 +240,11 @@ def plot(root: Path, scan: str | None = None, instr_id: str | None = None, task:
         raise KeyError(f"scan {scan!r} has no connectivity in {layout.connectivity}")
     if episode is not None and episode.scan != scan:
         raise ValueError(f"episode {instr_id} is in scan {episode.scan}, not {scan}")
+    predicted = None
+    if preds is not None and episode is not None:
+        predicted = check_prediction(Path(preds), load_predictions(Path(preds)), episode, graphs[scan], split)
     house = rebuild_house(root, scan) if (Path(root) / MANIFEST).is_file() else None
-    return draw(graphs[scan], house, episode, Path(out))
+    return draw(graphs[scan], house, episode, Path(out), predicted)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -143,10 +254,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 0
     try:
         root, opts = parse(args)
+        preds = Path(opts["preds"]) if opts.get("preds") else None
         out = plot(root, opts.get("scan"), opts.get("instr_id"), opts.get("task"), opts.get("split"),
-                   Path(opts.get("out", "house.png")))  # fmt: skip
+                   Path(opts.get("out", "house.png")), preds)  # fmt: skip
     except (ValueError, KeyError, FileNotFoundError) as e:
-        print(f"error: {e}", file=sys.stderr)
+        print(f"error: {e.args[0] if isinstance(e, KeyError) and e.args else e}", file=sys.stderr)
         return 2
     print(out)
     return 0
