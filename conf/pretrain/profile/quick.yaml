@@ -1,0 +1,29 @@
+# @package _global_
+# The CPU-sized pretraining every quick table row that asks for the pretrained initialisation starts from: the
+# small world, the tiny model of the quick fine-tuning profile (attention dropout off, as there), a fixed step count
+# sized to about 20 minutes on this 2-core machine, cached under a key of this config (cache: true) so one
+# checkpoint serves every row.
+defaults:
+  - override /model: tiny
+model:
+  attn_dropout: 0.0
+data:
+  world_preset: small
+  batch_size: 16
+  val_batch_size: 32
+  heldout_max_episodes: 48
+trainer:
+  max_steps: 1500
+  val_check_interval: 250
+  log_every_n_steps: 10
+callbacks:
+  last:
+    every_n_train_steps: 50
+optim:
+  lr: 1.0e-3               # a tiny model from scratch takes a far higher rate than DUET's 5e-5 on a BERT start
+  schedule:
+    name: linear
+    warmup_steps: 50
+    final: 0.05
+cache: true
+profile_name: quick
