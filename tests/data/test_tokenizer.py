@@ -1,18 +1,19 @@
-"""The own WordPiece tokenizer must give bert-base-uncased ids exactly (DUET's pre-encoded files use them)."""
+"""The tokenizer must give bert-base-uncased ids exactly (DUET's pre-encoded files use them): against HF's own
+pure-Python BertTokenizer, and against the ids the world's texts had before the ``tokenizers`` library took over."""
 
 from __future__ import annotations
 
+import gzip
+import json
 import random
+from pathlib import Path
 
 import pytest
 
-from samenav.data.tokenizer import (
-    BertTokenizer,
-    _basic_tokenize_unicode,
-    basic_tokenize,
-    default_tokenizer,
-    default_vocab_path,
-)
+from samenav.data.tokenizer import BertTokenizer, default_tokenizer, default_vocab_path
+from samenav.world.episodes.common import Encoder
+
+WORLD_IDS = Path(__file__).parents[1] / "fixtures" / "tokenizer" / "tiny_world_ids.json.gz"
 
 _WORD_TEXT = (
     "walk past the kitchen turn left right go straight upstairs downstairs stop wait bedroom bathroom hallway "
@@ -57,10 +58,10 @@ def test_matches_huggingface(tok: BertTokenizer) -> None:
 
 
 def test_hand_written(tok: BertTokenizer) -> None:
-    assert basic_tokenize("Hello,World! Café\tNAÏVE") == ["hello", ",", "world", "!", "cafe", "naive"]
-    assert basic_tokenize("a$b^c`d~e") == ["a", "$", "b", "^", "c", "`", "d", "~", "e"]
-    assert basic_tokenize("走到厨房go") == ["走", "到", "厨", "房", "go"]
-    assert basic_tokenize("x\x00y\u200bz\x07") == ["xyz"]
+    assert tok.tokenize("Hello,World! Café\tNAÏVE") == ["hello", ",", "world", "!", "cafe", "naive"]
+    assert tok.tokenize("a$b^c`d~e") == ["a", "$", "b", "^", "c", "`", "d", "~", "e"]  # ASCII symbols split too
+    assert tok.tokenize("走到go") == ["[UNK]", "[UNK]", "go"]  # each CJK character is a word (not in this vocab)
+    assert tok.tokenize("x\x00y\u200bz\x07") == tok.tokenize("xyz")  # control / zero-width characters dropped
     assert tok.tokenize("unaffable") == ["una", "##ffa", "##ble"]
     assert tok.tokenize("a" * 101) == ["[UNK]"]
     assert tok.tokenize("☃") == ["[UNK]"]  # no piece matches
@@ -70,11 +71,17 @@ def test_hand_written(tok: BertTokenizer) -> None:
     assert tok.decode(tok.encode("unaffable")) == "unaffable"
 
 
-def test_ascii_fast_path_matches_general_path() -> None:
-    rng = random.Random(1)
-    for _ in range(2000):
-        text = "".join(chr(rng.randrange(128)) for _ in range(rng.randint(0, 30)))
-        assert basic_tokenize(text) == _basic_tokenize_unicode(text), repr(text)
+def test_the_world_texts_keep_their_ids(tok: BertTokenizer) -> None:
+    """Every text of the tiny world: the same ids as samenav's hand-written WordPiece gave (so worlds generated
+    before keep their encodings), through the world's own encoder too, truncated either way."""
+    ref = json.loads(gzip.decompress(WORLD_IDS.read_bytes()))
+    assert len(ref["texts"]) > 500
+    world = Encoder(tok)
+    for text, ids in zip(ref["texts"], ref["ids"], strict=True):
+        assert tok.encode(text) == ids, text
+        body = ids[1:-1]
+        assert world.encode(text, 40) == tok.encode(text, 40) == [tok.cls_id, *body[:38], tok.sep_id], text
+        assert tok.encode(text, 40, truncation="left") == [tok.cls_id, *body[-38:], tok.sep_id], text
 
 
 def test_truncation_keeps_specials(tok: BertTokenizer) -> None:
@@ -84,6 +91,8 @@ def test_truncation_keeps_specials(tok: BertTokenizer) -> None:
     assert tok.encode("one", max_len=50) == tok.encode("one")
     with pytest.raises(ValueError, match="max_len"):
         tok.encode("one", max_len=1)
+    with pytest.raises(ValueError, match="truncation must be 'right' or 'left'"):
+        tok.encode("one", max_len=3, truncation="middle")  # type: ignore[arg-type]
 
 
 def test_from_vocab_and_cache(tmp_path) -> None:
@@ -93,5 +102,5 @@ def test_from_vocab_and_cache(tmp_path) -> None:
     assert small.encode("Walking run") == [2, 4, 5, 1, 3]
     assert default_tokenizer() is default_tokenizer()
     (tmp_path / "bad.txt").write_text("hello\n")
-    with pytest.raises(ValueError, match=r"\[UNK\]"):
+    with pytest.raises(ValueError, match=r"bad.txt: vocabulary lacks the special token \[UNK\]"):
         BertTokenizer.from_vocab(tmp_path / "bad.txt")

@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from samenav.data.tokenizer import BertTokenizer, basic_tokenize, default_tokenizer
+from samenav.data.tokenizer import BertTokenizer, default_tokenizer
 from samenav.world.camera import Camera
 from samenav.world.graph import HouseGraph
 from samenav.world.house import House, ObjectInstance
@@ -18,22 +18,13 @@ SPLIT_CODES = {"train": 1, "val_seen": 2, "val_unseen": 3, "test": 4}
 
 
 class Encoder:
-    """bert-base-uncased ids exactly as ``BertTokenizer.encode``, with WordPiece results cached per word."""
+    """bert-base-uncased ids of the world's texts: ``BertTokenizer.encode``, truncated on the right."""
 
     def __init__(self, tokenizer: BertTokenizer | None = None) -> None:
         self.tok = tokenizer or default_tokenizer()
-        self._cache: dict[str, list[int]] = {}
 
     def encode(self, text: str, max_len: int) -> list[int]:
-        ids: list[int] = []
-        for word in basic_tokenize(text):
-            piece = self._cache.get(word)
-            if piece is None:
-                piece = self.tok.convert_tokens_to_ids(self.tok.tokenize(word))
-                self._cache[word] = piece
-            ids.extend(piece)
-        ids = ids[: max_len - 2]
-        return [self.tok.cls_id, *ids, self.tok.sep_id]
+        return self.tok.encode(text, max_len)
 
 
 @dataclass
