@@ -1,7 +1,9 @@
 """Evaluation shared by validation during training, the end-of-training evaluation and ``samenav.eval``.
 
 Predictions are produced in the standard submission format (so what is scored is exactly what is written to
-``submit_{task}_{split}.json``) and scored by ``samenav.metrics.evaluate``, the code behind ``samenav.score``.
+``submit_{task}_{split}.json``) and scored by ``samenav.metrics``, the code behind ``samenav.score``. The final
+evaluation also keeps every episode's scores (``episodes.jsonl.gz`` beside ``metrics.json``: instr_id, task, split,
+each metric, in the units of ``metrics.json``), so intervals and paired comparisons need no rerun.
 """
 
 from __future__ import annotations
@@ -17,12 +19,15 @@ import torch
 
 from samenav.data.episode import Episode
 from samenav.train.results import (
+    EPISODES_FILE,
     SCORE_METRIC,
     atomic_write_json,
+    episode_rows,
     metric_key,
     normalised_spl,
     oracle_goal_progress,
     selection_score,
+    write_episodes,
 )
 from samenav.train.routing_stats import RoutingStats
 
@@ -139,26 +144,53 @@ def score_split(
     predictions: Iterable[Mapping[str, Any]],
     graphs: Any,
     world: Any = None,
+    per_episode: list[dict[str, Any]] | None = None,
 ) -> tuple[dict[str, float], float | None]:
     """Flat ``split/task/metric`` numbers and the task's normalised SPL (selection score contribution).
 
     ``world`` is the ``ContinuousWorld`` continuous tasks (R2R-CE) are scored in (free-space geodesics). They are
-    zero-shot in the paper (Table 5), so they get no selection-score contribution (None).
+    zero-shot in the paper (Table 5), so they get no selection-score contribution (None). ``per_episode``, when
+    given, receives one line per episode (:func:`samenav.train.results.episode_rows`); their means are the numbers.
     """
-    from samenav.metrics import evaluate
+    from samenav.metrics import METRIC_KEYS, RATE_KEYS, aggregate, score_predictions
     from samenav.sim.continuous import CONTINUOUS_TASKS, evaluate_continuous
 
+    predictions = list(predictions)
     if task in CONTINUOUS_TASKS:
         if world is None:
             raise ValueError(f"{split}/{task}: a continuous task is scored in its ContinuousWorld; pass world=")
-        metrics = evaluate_continuous(episodes, list(predictions), world)
+        metrics = evaluate_continuous(episodes, predictions, world)
+        if per_episode is not None:
+            per_episode.extend(_continuous_episodes(split, task, episodes, predictions, world))
     else:
-        metrics = evaluate(task, episodes, list(predictions), graphs)
+        rows = score_predictions(task, episodes, predictions, graphs)
+        metrics = aggregate(task, rows)
+        if per_episode is not None:
+            per_episode.extend(episode_rows(split, task, rows, METRIC_KEYS[task], RATE_KEYS))
     flat = {metric_key(split, task, k): float(v) for k, v in metrics.items()}
     if task in CONTINUOUS_TASKS:
         return flat, None
     oracle = oracle_goal_progress(episodes, graphs) if task == "cvdn" else None
     return flat, normalised_spl(task, metrics, oracle)
+
+
+_COUNTS = ("num_episodes", "missing")  # keys of a scored split that count episodes, not per-episode metrics
+
+
+def _continuous_episodes(split: str, task: str, episodes: Sequence[Episode], predictions: Sequence[Mapping[str, Any]],
+                         world: Any) -> list[dict[str, Any]]:  # fmt: skip
+    """Per-episode lines of a continuous task: each episode scored alone by the same evaluation (already in the
+    units of ``metrics.json``)."""
+    from samenav.sim.continuous import evaluate_continuous
+
+    by_id = {str(p.get("instr_id")): p for p in predictions}
+    out = []
+    for ep in episodes:
+        pred = by_id.get(ep.instr_id)
+        one = evaluate_continuous([ep], [pred] if pred is not None else [], world)
+        out.extend(episode_rows(split, task, [{"instr_id": ep.instr_id, **one}],
+                                [k for k in one if k not in _COUNTS], ()))  # fmt: skip
+    return out
 
 
 def add_scores(metrics: dict[str, float], per_split: Mapping[str, Mapping[str, float]]) -> dict[str, float]:
@@ -181,12 +213,14 @@ def evaluate_all(
     out_dir: str | Path | None,
     timings: dict[str, float] | None = None,
     max_episodes: int | None = None,
+    per_episode: list[dict[str, Any]] | None = None,
 ) -> dict[str, float]:
     """Run ``predict(env, episodes, max_steps)`` on every task and split; write submissions; return metrics.
 
     Splits without references (a real test split) get a submission file and no metrics. ``timings`` receives
     episodes per second per ``split/task`` (kept out of the metrics: they are not scores). ``max_episodes`` caps
-    each task and split (the first ones, a quick check; None = all).
+    each task and split (the first ones, a quick check; None = all). ``per_episode`` receives every scored
+    episode's line (:func:`score_split`).
     """
     res = datamodule.resources
     metrics: dict[str, float] = {}
@@ -211,7 +245,8 @@ def evaluate_all(
             if out_dir is not None:
                 atomic_write_json(Path(out_dir) / f"submit_{task}_{split}.json", preds)
             if has_references(episodes):
-                flat, nspl = score_split(split, task, episodes, preds, res.graphs, continuous_world_for(res, task))
+                flat, nspl = score_split(split, task, episodes, preds, res.graphs, continuous_world_for(res, task),
+                                         per_episode)  # fmt: skip
                 metrics.update(flat)
                 if nspl is not None:
                     per_split.setdefault(split, {})[task] = nspl
@@ -245,7 +280,8 @@ def evaluate_policy(
     seed: int = 0,
 ) -> dict[str, float]:
     """Evaluate a policy (argmax rollouts) or, with ``policy=None``, the uniformly random control on every task and
-    split; submissions go to ``out_dir/submissions``, routing statistics to ``out_dir/routing_eval.json``."""
+    split; submissions go to ``out_dir/submissions``, routing statistics to ``out_dir/routing_eval.json``, every
+    episode's scores to ``out_dir/episodes.jsonl.gz``."""
     res = datamodule.resources
     tasks = datamodule.eval_tasks
     budgets = eval_max_steps(task_cfg, tasks)
@@ -262,8 +298,12 @@ def evaluate_policy(
             return policy_predictions(policy, env, episodes, max_steps=max_steps, graphs=res.graphs, routing=routing)
 
     sub_dir = None if out_dir is None else Path(out_dir) / "submissions"
+    per_episode: list[dict[str, Any]] = []
     metrics = evaluate_all(predict, datamodule, tasks=tasks, splits=splits, batch_size=batch_size, max_steps=budgets,
-                           out_dir=sub_dir, timings=timings, max_episodes=max_episodes)  # fmt: skip
+                           out_dir=sub_dir, timings=timings, max_episodes=max_episodes,
+                           per_episode=per_episode)  # fmt: skip
+    if out_dir is not None:
+        write_episodes(Path(out_dir) / EPISODES_FILE, per_episode)
     if out_dir is not None and routing:
         atomic_write_json(Path(out_dir) / "routing_eval.json", routing.to_json())
     return metrics

@@ -1,14 +1,18 @@
 """One training run: compose-time config -> data, model, trainer, loggers -> fit -> final evaluation -> metrics.json.
 
 ``train(cfg)`` is what ``python -m samenav.train`` calls (and what tests and ``samenav.tables`` call in-process).
-Errors in the user's input (``SamenavRunError``) are raised before anything is written; a run that fails while
-training (non-finite loss, a crash, Ctrl-C) records that in ``metrics.json`` without dropping numbers an earlier
-attempt wrote there, and keeps its last good checkpoint.
+Errors in the user's input (``SamenavRunError``) are raised before anything is written: data, features, model
+config, checkpoint compatibility, schedule, the run folder (writable, not in use, not a finished run unless
+``overwrite=true``). While it runs, the run holds the folder's lock (:mod:`samenav.train.lock`). A run that fails
+while training (divergence, a crash, SIGTERM, Ctrl-C) records that in ``metrics.json`` without dropping numbers an
+earlier attempt wrote there, and keeps its last good checkpoint. docs/runs.md describes the whole life cycle.
 """
 
 from __future__ import annotations
 
 import logging
+import shutil
+import sys
 import time
 from collections.abc import Mapping
 from pathlib import Path
@@ -20,12 +24,22 @@ from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
 from samenav.data.datamodule import NavDataModule
-from samenav.train.checkpoints import check_compatible, load_checkpoint_file, policy_state, resolve_ckpt_path
+from samenav.train.callbacks import check_checkpoint_order
+from samenav.train.checkpoints import (
+    CKPT_DIR,
+    AtomicCheckpointIO,
+    check_compatible,
+    load_checkpoint_file,
+    policy_state,
+    remove_orphans,
+    resolve_ckpt_path,
+)
 from samenav.train.compute import configure as configure_compute
-from samenav.train.errors import ConfigError, SamenavRunError
+from samenav.train.errors import EXIT_SIGTERM, ConfigError, RunFolderError, SamenavRunError
 from samenav.train.evaluate import evaluate_policy
+from samenav.train.lock import RunLock
 from samenav.train.module import NavLightningModule, schedule_factor, timer_of
-from samenav.train.results import RUN_KEY, atomic_write_json, mark_failed, read_metrics, write_metrics
+from samenav.train.results import RUN_KEY, atomic_write_json, mark_failed, provenance, read_metrics, write_metrics
 
 log = logging.getLogger(__name__)
 
@@ -102,7 +116,7 @@ def build_module(cfg: DictConfig) -> NavLightningModule:
             tasks=cfg.task,
             seed=int(cfg.seed),
             init_from=cfg.get("init_from"),
-            init_source=str(cfg.get("init_source", "samenav")),
+            init_source=str(cfg.get("init_source", "auto")),
         )
     except (TypeError, ValueError) as err:  # unknown or inconsistent model / moe / algo keys
         raise ConfigError(f"model/moe/algo config: {err}") from None
@@ -138,6 +152,69 @@ def set_compute(cfg: DictConfig) -> None:
     configure_compute(cfg.get("torch_threads"), str(cfg.get("matmul_precision", "highest")))
 
 
+def run_dir_given(cfg: DictConfig) -> bool:
+    """Whether the user named this run's folder: ``hydra.run.dir`` (``hydra.sweep.dir`` under ``-m``) or
+    ``paths.output_dir`` on the command line, or an in-process caller (``compose_config``) that always does."""
+    try:
+        from hydra.core.hydra_config import HydraConfig
+        from hydra.types import RunMode
+
+        hc = HydraConfig.get()
+    except (ValueError, ImportError):
+        return True
+    if hc.mode is None:  # composed without a command line: the caller set the folder
+        return True
+    keys = {"hydra.sweep.dir"} if hc.mode == RunMode.MULTIRUN else {"hydra.run.dir"}
+    given = [o.split("=", 1)[0].lstrip("+~") for o in [*hc.overrides.hydra, *hc.overrides.task]]
+    return bool((keys | {"paths.output_dir"}) & set(given))
+
+
+def check_writable(out: Path) -> None:
+    """The run folder and its ``checkpoints/`` take files (a probe written and removed), or one line saying which
+    does not: a run that cannot save would otherwise train for hours and keep nothing."""
+    import tempfile
+
+    for folder in (out, out / CKPT_DIR):
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+            with tempfile.TemporaryFile(dir=folder):
+                pass
+        except OSError as err:
+            raise RunFolderError(f"run folder {out}: cannot write into {folder} ({err.strerror or err}); "
+                                 "choose another with hydra.run.dir=...") from None
+
+
+def previous_run(out: Path) -> tuple[str | None, bool]:
+    """(status recorded in ``metrics.json`` or None, whether ``checkpoints/last.ckpt`` exists)."""
+    status = None
+    if (out / METRICS_FILE).is_file():
+        try:
+            status = str(read_metrics(out / METRICS_FILE).get(RUN_KEY, {}).get("status", "unknown"))
+        except (OSError, ValueError):
+            status = "unreadable"
+    return status, (out / CKPT_DIR / "last.ckpt").is_file()
+
+
+def check_relaunch(out: Path, resuming: bool, overwrite: bool) -> None:
+    """A fresh start (no checkpoint to resume) must not overwrite a finished run or bury a resumable one."""
+    if resuming or overwrite:
+        return
+    status, has_last = previous_run(out)
+    if status == "done":
+        raise RunFolderError(f"run folder {out} holds a finished run (metrics.json status done); extend it with "
+                             "ckpt_path=last and a larger trainer.max_steps, or pass overwrite=true to replace it")
+    if has_last:
+        raise RunFolderError(f"run folder {out} holds {CKPT_DIR}/last.ckpt of an unfinished run (status {status}); "
+                             "resume it with ckpt_path=last, or pass overwrite=true to start over")
+
+
+def clear_previous(out: Path) -> None:
+    """``overwrite=true``: remove the previous run's checkpoints, CSV log and results before the new run writes."""
+    for name in (CKPT_DIR, "csv"):
+        shutil.rmtree(out / name, ignore_errors=True)
+    (out / METRICS_FILE).unlink(missing_ok=True)
+
+
 def eval_device(cfg: DictConfig) -> torch.device:
     accel = str(OmegaConf.select(cfg, "trainer.accelerator", default="cpu"))
     return torch.device("cuda" if accel in ("gpu", "cuda", "auto") and torch.cuda.is_available() else "cpu")
@@ -148,7 +225,6 @@ def train(cfg: DictConfig) -> dict[str, Any]:
     """Train (and evaluate) as configured; returns what ``metrics.json`` holds (``{}`` on non-zero DDP ranks)."""
     started = time.time()
     out = Path(cfg.paths.output_dir)
-    metrics_path = out / METRICS_FILE
     run = run_record(cfg)
     L.seed_everything(int(cfg.seed), workers=True, verbose=False)
     set_compute(cfg)
@@ -158,23 +234,57 @@ def train(cfg: DictConfig) -> dict[str, Any]:
     dm.ensure_data()
     check_features(dm, cfg.model)
     module = build_module(cfg)
-    ckpt = resolve_ckpt_path(cfg.get("ckpt_path"), out)
+    ckpt = resolve_ckpt_path(cfg.get("ckpt_path"), out, run_dir_given(cfg))
     if ckpt is not None:
         saved = load_checkpoint_file(ckpt)
         check_compatible(saved["state_dict"], module.state_dict(), ckpt,
                          saved_hparams=saved.get("hyper_parameters"), current_hparams=dict(module.hparams))  # fmt: skip
         run["resumed_from"] = str(ckpt)
     callbacks = _instantiate_all(cfg.get("callbacks"), "callbacks")
+    try:
+        check_checkpoint_order(callbacks)
+    except ValueError as err:
+        raise ConfigError(str(err)) from None
     loggers = _instantiate_all(cfg.get("logger"), "logger")
-    trainer: L.Trainer = instantiate_checked(cfg.trainer, "trainer", callbacks=callbacks, logger=loggers or False)
+    trainer: L.Trainer = instantiate_checked(cfg.trainer, "trainer", callbacks=callbacks, logger=loggers or False,
+                                             plugins=_plugins(cfg))  # fmt: skip
     try:
         schedule_factor(cfg.optim.get("schedule"), max_steps=trainer.max_steps, timer=timer_of(trainer))
     except ValueError as err:
         raise ConfigError(str(err)) from None
 
+    lock = RunLock(out) if trainer.is_global_zero else None
+    if lock is not None:  # the folder: writable, ours alone, not a finished run -- then the first write
+        check_writable(out)
+        lock.acquire()
+    try:
+        return _train_locked(cfg, trainer, module, dm, ckpt, run, started)
+    finally:
+        if lock is not None:
+            lock.release()
+
+
+def _plugins(cfg: DictConfig) -> list[Any]:
+    """``trainer.plugins`` plus the atomic checkpoint writer (unless the config brings its own CheckpointIO)."""
+    from lightning.pytorch.plugins.io import CheckpointIO
+
+    extra = list(instantiate_checked(cfg.trainer.plugins, "trainer.plugins") or []) \
+        if OmegaConf.select(cfg, "trainer.plugins") else []  # fmt: skip
+    return extra if any(isinstance(p, CheckpointIO) for p in extra) else [*extra, AtomicCheckpointIO()]
+
+
+def _train_locked(cfg: DictConfig, trainer: L.Trainer, module: NavLightningModule, dm: NavDataModule,
+                  ckpt: Path | None, run: dict[str, Any], started: float) -> dict[str, Any]:  # fmt: skip
+    out = Path(cfg.paths.output_dir)
+    metrics_path = out / METRICS_FILE
     if trainer.is_global_zero:
-        out.mkdir(parents=True, exist_ok=True)
+        check_relaunch(out, resuming=ckpt is not None, overwrite=bool(cfg.get("overwrite", False)))
+        if ckpt is None and cfg.get("overwrite", False):
+            clear_previous(out)
+        remove_orphans(out, out / CKPT_DIR)
         atomic_write_json(out / "config.json", resolved_config(cfg))
+        # code version, config + hash, seed, budget kind, machine (samenav.train.results.provenance)
+        run.update(provenance(resolved_config(cfg), int(cfg.seed), OmegaConf.select(cfg, "trainer.max_time")))
         write_running(metrics_path, run)
     start_step = 0
     t0 = time.perf_counter()
@@ -185,7 +295,7 @@ def train(cfg: DictConfig) -> dict[str, Any]:
     except BaseException as err:
         if trainer.is_global_zero:
             info = {**run, "wall_time_s": time.time() - started, "global_step": trainer.global_step}
-            if isinstance(err, KeyboardInterrupt | SystemExit):
+            if isinstance(err, KeyboardInterrupt | SystemExit):  # SIGTERM arrives as Lightning's SIGTERMException
                 mark_failed(metrics_path, info, "interrupted")
                 _set_status(metrics_path, "interrupted")
             else:
@@ -213,11 +323,13 @@ def train(cfg: DictConfig) -> dict[str, Any]:
         run["eval_checkpoint"] = str(best) if best is not None else "final weights"
         limit = int(cfg.eval_batch_size) if trainer.fast_dev_run else cfg.get("eval_max_episodes")
         timings: dict[str, float] = {}
+        eval_start = time.perf_counter()
         metrics = evaluate_policy(
             module.policy.to(eval_device(cfg)), dm, splits=list(cfg.eval_splits), batch_size=int(cfg.eval_batch_size),
             task_cfg=cfg.task, out_dir=out, timings=timings, max_episodes=limit,
         )  # fmt: skip
         run["eval_episodes_per_s"] = timings
+        run["eval_time_s"] = time.perf_counter() - eval_start
     run.update({"status": "done", "wall_time_s": time.time() - started})
     write_metrics(metrics_path, metrics, run)
     log.info("metrics written to %s", metrics_path)
@@ -248,15 +360,21 @@ def _set_status(path: Path, status: str) -> None:
 
 
 def main(cfg: DictConfig) -> int:
-    """CLI body: run, turning user errors into one message and their exit code."""
+    """CLI body: run, turning user errors into one message and their exit code (docs/runs.md): 2 user error,
+    3 divergence, 143 SIGTERM (``last.ckpt`` saved; resume with ``ckpt_path=last``)."""
+    from lightning.pytorch.utilities.exceptions import SIGTERMException
+
     try:
         train(cfg)
     except SamenavRunError as err:
         log.error("%s", err)
-        import sys
-
         print(f"error: {err}", file=sys.stderr)
         return err.exit_code
+    except SIGTERMException:  # a SystemExit without a code, which would exit 0
+        msg = f"terminated (SIGTERM); resume with ckpt_path=last hydra.run.dir={cfg.paths.output_dir}"
+        log.error("%s", msg)
+        print(f"error: {msg}", file=sys.stderr)
+        return EXIT_SIGTERM
     return 0
 
 
