@@ -1,5 +1,8 @@
 # The paper's seven-task mixture (docs/architecture.md): one task per batch, drawn with
 # ScaleVLN : R2R : RxR-EN : CVDN : REVERIE : SOON : ObjectNav = 10 : 1 : 1 : 1 : 1 : 1 : 2.
+defaults:
+  - layout: samenav        # data/layout=duet|scalevln|same: a release's file names (conf/data/layout/, docs/data.md)
+  - _self_
 _target_: samenav.data.datamodule.NavDataModule
 root: null                 # a DUET-style data folder; null = the embedded world under world_dir (generated on first use)
 world_preset: small        # the profile sets it

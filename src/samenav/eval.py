@@ -4,8 +4,9 @@ Writes ``submissions/submit_{task}_{split}.json`` (the standard format, scored b
 ``metrics.json`` (``split/task/metric`` -> number, plus a ``run`` record) into the run folder.
 ``python -m samenav.eval policy=random profile=quick`` evaluates the uniformly random control policy instead.
 
-The model is rebuilt from the checkpoint's own ``model`` / ``moe`` config (``use_ckpt_config=false``: from this
-command's ``model`` / ``moe`` instead, which must then match the checkpoint's tensors).
+``ckpt`` is a training checkpoint (``.ckpt``) or a samenav policy file (what ``python -m samenav.convert`` writes
+from DUET / ScaleVLN / SAME weights). The model is rebuilt from the checkpoint's own ``model`` / ``moe`` config
+(``use_ckpt_config=false``: from this command's ``model`` / ``moe`` instead, which must then match its tensors).
 """
 
 from __future__ import annotations
@@ -32,6 +33,7 @@ POLICIES = ("checkpoint", "random")
 
 def load_policy_from_checkpoint(cfg: DictConfig) -> tuple[torch.nn.Module, dict[str, Any]]:
     """The policy of ``cfg.ckpt`` (weights checked against the configuration first) and the checkpoint's config."""
+    from samenav.models.weights import CHECKPOINT_FORMAT
     from samenav.train.checkpoints import check_compatible, load_checkpoint_file, policy_state
     from samenav.train.module import build_policy
 
@@ -39,7 +41,8 @@ def load_policy_from_checkpoint(cfg: DictConfig) -> tuple[torch.nn.Module, dict[
         raise ConfigError("policy=checkpoint needs ckpt=PATH (a .ckpt written by python -m samenav.train); "
                           "or use policy=random")
     ckpt = load_checkpoint_file(cfg.ckpt)
-    saved = dict(ckpt.get("hyper_parameters") or {})
+    converted = ckpt.get("format") == CHECKPOINT_FORMAT  # samenav.convert: unprefixed tensors, config under "config"
+    saved = dict((ckpt.get("config") if converted else ckpt.get("hyper_parameters")) or {})
     if cfg.use_ckpt_config and "model" in saved:
         model_cfg, moe_cfg = saved["model"], saved.get("moe")
     else:
@@ -49,7 +52,7 @@ def load_policy_from_checkpoint(cfg: DictConfig) -> tuple[torch.nn.Module, dict[
         policy = build_policy(model_cfg, moe_cfg)  # type: ignore[arg-type]
     except (TypeError, ValueError) as err:
         raise ConfigError(f"model/moe config: {err}") from None
-    state = policy_state(ckpt["state_dict"])
+    state = dict(ckpt["state_dict"]) if converted else policy_state(ckpt["state_dict"])
     current = {"model": model_cfg, "moe": moe_cfg}
     check_compatible(state, policy.state_dict(), cfg.ckpt, saved_hparams=saved, current_hparams=current)
     policy.load_state_dict(state)

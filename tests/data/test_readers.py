@@ -210,7 +210,8 @@ def test_rxr(root: Path, graphs: Connectivity) -> None:
     assert eps[0].path == ("v0", "v2", "v1") and eps[0].goal_vps == ("v1",) and eps[0].path_id == "11"
     assert eps[0].instr_encoding == tuple(default_tokenizer().encode("Turn around, walk past the sofa."))
     assert len(eps[1].instr_encoding) == 250 and eps[1].instr_encoding[-1] == default_tokenizer().sep_id
-    assert eps[1].extra == {"language": "en-IN", "annotator_id": "4", "edit_distance": 0.2}
+    assert eps[1].extra == {"language": "en-IN", "annotator_id": "4", "edit_distance": 0.2,
+                            "instruction_id": "102"}
 
 
 def _objnav_scene(demo: list[str]) -> list:
@@ -319,9 +320,9 @@ def test_foreign_files(root: Path) -> None:
     r2r = _put(root / "R2R_train_enc.json", [r2r_record()])
     with pytest.raises(ValueError, match=r"R2R_train_enc.json: line 1 is not a JSON object.*JSON lines"):
         read_episodes("soon", "train", root, annotations=r2r)  # pretty-printed JSON list as JSON lines
-    one_line = root / "one_line.json"
+    one_line = root / "one_line.jsonl"
     one_line.write_text(json.dumps([r2r_record()]))
-    with pytest.raises(ValueError, match=r"one_line.json: record at line 1: expected a JSON object, got a list of 1"):
+    with pytest.raises(ValueError, match=r"one_line.jsonl: record at line 1: expected a JSON object, got a list of 1"):
         read_episodes("rxr_en", "train", root, annotations=one_line)
     soon_like = _put(root / "soon.jsonl", [{"path_id": 1}, {"path_id": 2}], jsonl=True)
     with pytest.raises(ValueError, match=r"soon.jsonl: not valid JSON.*looks like JSON lines"):

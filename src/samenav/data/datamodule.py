@@ -27,7 +27,7 @@ import numpy as np
 from torch.utils.data import DataLoader
 
 from samenav.data.episode import CONTINUOUS_TASKS, SPLITS, TASKS, Episode
-from samenav.data.layout import DataLayout
+from samenav.data.layout import DataLayout, resolve_layout
 from samenav.data.sampler import MultiTaskBatches, StepSampler, collate_episodes
 
 log = logging.getLogger(__name__)
@@ -139,23 +139,30 @@ def subsample(episodes: Sequence[Episode], n: int | None, seed: int) -> list[Epi
     return [episodes[i] for i in keep]
 
 
-def ensure_world(root: Path, preset: str, seed: int) -> Path:
+def ensure_world(root: Path, preset: str, seed: int, layout: DataLayout | None = None) -> Path:
     """Generate the procedural world into ``root`` unless it is already there.
 
     Generation goes to a sibling temporary folder that is renamed into place, so concurrent launches (several
     ranks, a sweep) never see or produce a half-written world; the loser of a race discards its copy. A world
     generated from an older version of the preset is an error, never silently reused (nor silently replaced: runs
-    may point at it).
+    may point at it). ``layout`` names the files the world is written as (default: samenav's own); a world written
+    in another layout is an error too.
     """
-    if (root / DataLayout(root).connectivity_dir).is_dir():
-        from samenav.world.build import MANIFEST, stale_keys
+    layout = resolve_layout(root, layout)
+    if (root / layout.connectivity_dir).is_dir():
+        from samenav.train.errors import DataNotFoundError
+        from samenav.world.build import MANIFEST, read_manifest, stale_keys
 
         if (root / MANIFEST).is_file() and (keys := stale_keys(root, preset, seed)):
-            from samenav.train.errors import DataNotFoundError
-
             raise DataNotFoundError(
                 f"{root / MANIFEST}: this world was generated from a different '{preset}' preset or seed (differs "
                 f"in {', '.join(keys[:8])}); move it away to regenerate it, or set data.world_dir=<new folder>"
+            )
+        written = read_manifest(root).get("layout", {}).get("name", "samenav") if (root / MANIFEST).is_file() else None
+        if written is not None and written != layout.name:
+            raise DataNotFoundError(
+                f"{root / MANIFEST}: this world was written in layout '{written}', not '{layout.name}'; set "
+                f"data.world_dir=<new folder> (or data/layout={written})"
             )
         return root
     from samenav.world import generate
@@ -164,13 +171,13 @@ def ensure_world(root: Path, preset: str, seed: int) -> Path:
     log.info("generating the %s world (seed %d) into %s", preset, seed, root)
     tmp = Path(tempfile.mkdtemp(prefix=f".{root.name}.", dir=root.parent))
     try:
-        out = Path(generate(preset, tmp, seed=seed))
+        out = Path(generate(preset, tmp, seed=seed, layout=layout.config()))
         if out.resolve() != tmp.resolve():
             raise RuntimeError(f"samenav.world.generate wrote to {out}, expected {tmp}")
         try:
             os.rename(tmp, root)
         except OSError:
-            if not (root / DataLayout(root).connectivity_dir).is_dir():
+            if not (root / layout.connectivity_dir).is_dir():
                 raise
     finally:
         if tmp.exists():
@@ -239,7 +246,12 @@ class NavDataModule(L.LightningDataModule):
         # the embedded world is generated on first use; a user's own data root never is
         self.generate = root is None if generate is None else bool(generate)
         self.world_preset, self.world_seed = world_preset, int(world_seed)
-        self.layout = DataLayout(self.root, **dict(layout or {}))
+        try:
+            self.layout = resolve_layout(self.root, layout)
+        except ValueError as err:
+            from samenav.train.errors import ConfigError
+
+            raise ConfigError(str(err)) from None
         self.resources = NavResources(self.layout, angle_feat_size=angle_feat_size, cache_size=feature_cache_size)
         self.validate_config()
         self.train_episodes: dict[str, list[Episode]] = {}
@@ -265,9 +277,11 @@ class NavDataModule(L.LightningDataModule):
                 raise ConfigError(f"task {task!r} has no validation splits; remove it from data.val_tasks")
         if any(v < 0 for v in self.train_tasks.values()) or not any(v > 0 for v in self.train_tasks.values()):
             raise ConfigError(f"data.train_tasks needs non-negative ratios with at least one > 0: {self.train_tasks}")
+        known = sorted(self.layout.split_names() - {"train"}, key=lambda s: (s not in SPLITS, s))
         for split in [*self.val_splits, *self.eval_splits]:
-            if split not in SPLITS or split == "train":
-                raise ConfigError(f"unknown evaluation split {split!r}; valid: val_seen, val_unseen, test")
+            if split not in known:
+                raise ConfigError(f"unknown evaluation split {split!r}; valid in layout {self.layout.name!r}: "
+                                  f"{', '.join(known)}")  # fmt: skip
         if self.batching not in ("sequential", "mix"):
             raise ConfigError(f"data.batching must be 'sequential' or 'mix', got {self.batching!r}")
         if self.batch_size < 1 or self.val_batch_size < 1:
@@ -295,7 +309,7 @@ class NavDataModule(L.LightningDataModule):
         from samenav.train.errors import DataNotFoundError
 
         if self.generate:
-            return ensure_world(self.root, self.world_preset, self.world_seed)
+            return ensure_world(self.root, self.world_preset, self.world_seed, self.layout)
         if not self.root.is_dir():
             raise DataNotFoundError(f"data root {self.root} does not exist (set data.root=... to a DUET-style data "
                                     "folder, or leave it unset to use the generated world)")
@@ -326,8 +340,41 @@ class NavDataModule(L.LightningDataModule):
             self._cache[key] = list(eps)
         return self._cache[key]
 
+    def required_files(self, stage: str | None) -> dict[str, list[str]]:
+        """task -> splits this stage reads: ``train`` of every training task, the validation splits of the rest."""
+        need: dict[str, list[str]] = {}
+        if stage in (None, "fit"):
+            for task, ratio in self.train_tasks.items():
+                if ratio > 0:
+                    need.setdefault(task, []).append("train")
+        if stage in (None, "fit", "validate"):
+            for task in self.eval_tasks:
+                need.setdefault(task, []).extend(s for s in self.val_splits if s not in need.get(task, []))
+        return need
+
+    def check_data(self, stage: str | None = None) -> None:
+        """``samenav.data.check`` for the files this stage needs; stops with its list of what is missing or
+        malformed before anything is trained (once per stage)."""
+        from samenav.data.check import check, problems
+        from samenav.train.errors import DataNotFoundError
+
+        checked = getattr(self, "_checked", set())
+        if stage in checked:
+            return
+        need = self.required_files(stage)
+        findings = check(self.layout, list(need), need)
+        if not all(f.ok for f in findings):
+            raise DataNotFoundError(
+                f"data root {self.root} (layout {self.layout.name}) lacks files the run needs "
+                f"(python -m samenav.data.check {self.root} layout={self.layout.name}):\n"
+                f"{problems(self.layout, findings)}"
+            )
+        self._checked = checked | {stage}
+
     def setup(self, stage: str | None = None) -> None:
         self.ensure_data()
+        if stage in (None, "fit", "validate"):
+            self.check_data(stage)
         if stage in (None, "fit") and not self.train_episodes:
             self.train_episodes = {t: self.episodes(t, "train") for t, r in self.train_tasks.items() if r > 0}
         if stage in (None, "fit", "validate") and not self.val_sets:

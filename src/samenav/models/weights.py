@@ -7,15 +7,20 @@ tensor arriving at an expert stack is *upcycled*: every expert starts as a copy 
 renormalised top-k weights sum to 1, so the upcycled model computes exactly what the dense one did).
 
 Every load returns a ``LoadReport`` (mapped / upcycled / missing / unexpected); a tensor whose shape does not fit
-raises ``CheckpointShapeError`` naming each disagreeing pair and both shapes. The table runs both ways:
+raises ``CheckpointShapeError`` naming each disagreeing pair and both shapes, and the model overrides that would
+fit (``fitting_overrides``: the sizes read off the checkpoint's tensors). The table runs both ways:
 ``export_duet_state_dict`` writes a policy under DUET/SAME names (interop, and the conversion tests).
+
+Which codebase wrote a file is read from the file (``detect_format``): a samenav policy file (``save_policy``,
+what ``samenav.convert`` writes), a samenav Lightning ``.ckpt`` (what training writes), or DUET-family names
+(DUET, ScaleVLN: dense; SAME: with experts). ``source="auto"`` loads whichever it is; a named source must agree.
 """
 
 from __future__ import annotations
 
 import re
 from collections import defaultdict
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import asdict, dataclass, field
 from functools import cache
 from pathlib import Path
@@ -26,8 +31,10 @@ from torch import Tensor, nn
 
 from .moe import expert_parameters
 
-SOURCES: tuple[str, ...] = ("duet", "scalevln", "same")
+DUET_FAMILY: tuple[str, ...] = ("duet", "scalevln", "same")  # one naming scheme (SAME adds experts and routers)
+SOURCES: tuple[str, ...] = ("auto", "samenav", *DUET_FAMILY)
 CHECKPOINT_FORMAT = "samenav.policy/1"
+LIGHTNING_PREFIX = "policy."  # NavLightningModule.policy: the policy's tensors in a training .ckpt
 _PREFIXES = ("module.", "vln_bert.", "bert.", "net.")
 _PLACEHOLDERS = {"i": r"\d+", "e": r"\d+", "b": "local|global", "p": "query|key|value"}
 _QKV = ("query", "key", "value")
@@ -172,11 +179,18 @@ class LoadReport:
 class CheckpointShapeError(ValueError):
     """A checkpoint tensor does not fit the configured model."""
 
-    def __init__(self, source: str, mismatches: list[tuple[str, str, tuple[int, ...], tuple[int, ...]]]) -> None:
+    def __init__(self, source: str, mismatches: list[tuple[str, str, tuple[int, ...], tuple[int, ...]]],
+                 hint: str | None = None) -> None:
         lines = [f"{len(mismatches)} tensor(s) of {source} do not fit the model configuration:"]
         lines += [f"  {s} {list(cs)} -> {d} {list(ms)}  (checkpoint -> model shape)" for s, d, cs, ms in mismatches]
+        if hint:
+            lines.append(hint)
         super().__init__("\n".join(lines))
-        self.mismatches = mismatches
+        self.source, self.mismatches, self.hint = source, mismatches, hint
+
+    def with_hint(self, hint: str | None) -> CheckpointShapeError:
+        """The same error with a last line saying which overrides would fit (``fitting_overrides``)."""
+        return CheckpointShapeError(self.source, self.mismatches, hint)
 
 
 def strip_prefixes(state_dict: Mapping[str, Tensor]) -> dict[str, Tensor]:
@@ -203,7 +217,7 @@ def unwrap_checkpoint(obj: Any) -> dict[str, Tensor]:
     return {k: v for k, v in obj.items() if isinstance(v, Tensor)}
 
 
-def _read_raw(source: str | Path) -> Mapping[str, Any]:
+def read_raw(source: str | Path) -> Mapping[str, Any]:
     """The saved object of a checkpoint file or HF model directory (torch pickles read with ``weights_only``)."""
     path = Path(source)
     if path.is_dir():
@@ -221,8 +235,9 @@ def _read_raw(source: str | Path) -> Mapping[str, Any]:
         return load_file(str(path))
     try:
         obj = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as err:  # e.g. pickled custom classes
-        raise ValueError(f"{path}: cannot read it as a weights-only torch checkpoint ({err})") from err
+    except Exception as err:  # not a torch file, truncated, or pickled custom classes
+        first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+        raise ValueError(f"{path}: not a readable weights-only torch checkpoint ({first})") from None
     if not isinstance(obj, Mapping):
         raise ValueError(f"{path} holds a {type(obj).__name__}, not a state dict")
     return obj
@@ -230,7 +245,7 @@ def _read_raw(source: str | Path) -> Mapping[str, Any]:
 
 def read_checkpoint(source: str | Path | Mapping[str, Any]) -> dict[str, Tensor]:
     """Tensors of a checkpoint file (``.safetensors`` or torch), an HF model directory, or a loaded object."""
-    return unwrap_checkpoint(source if isinstance(source, Mapping) else _read_raw(source))
+    return unwrap_checkpoint(source if isinstance(source, Mapping) else read_raw(source))
 
 
 def _match(key: str, rules: tuple[Rule, ...] | None) -> list[tuple[str, int | None, int | None]] | None:
@@ -310,20 +325,165 @@ def _load_into(module: nn.Module, converted: Mapping[str, Tensor]) -> None:
     assert not result.unexpected_keys, result.unexpected_keys
 
 
-def load_checkpoint(policy: nn.Module, checkpoint: str | Path | Mapping[str, Any], source: str = "duet",
-                    ) -> LoadReport:
-    """Load a DUET / ScaleVLN / SAME checkpoint, or a samenav one, into ``policy`` by parameter names."""
+def _is_lightning(raw: Mapping[str, Any]) -> bool:
+    state = raw.get("state_dict")
+    return (isinstance(state, Mapping) and ("pytorch-lightning_version" in raw or "hyper_parameters" in raw)
+            and any(str(k).startswith(LIGHTNING_PREFIX) for k in state))
+
+
+def detect_format(raw: Mapping[str, Any], policy_names: set[str] | None = None) -> str:
+    """``samenav`` (policy file), ``lightning`` (samenav training ``.ckpt``), ``duet`` (DUET / ScaleVLN names) or
+    ``same`` (DUET names with experts / routers), read from the file itself; ``ValueError`` if none fits.
+
+    ``policy_names``: a flat state dict under exactly these (samenav) names counts as ``samenav`` too.
+    """
+    if raw.get("format") == CHECKPOINT_FORMAT:
+        return "samenav"
+    if _is_lightning(raw):
+        return "lightning"
+    tensors = unwrap_checkpoint(raw)
+    if not tensors:
+        raise ValueError("holds no tensors")
+    if policy_names is not None and set(tensors) <= policy_names:
+        return "samenav"
+    names = strip_prefixes(tensors)
+    known = [k for k in names if _match(k, DUET_RULES)]
+    if not known:
+        raise ValueError(f"none of its {len(names)} tensor names is a DUET / ScaleVLN / SAME or samenav parameter "
+                         f"(first: {next(iter(names))})")
+    return "same" if any(".experts." in k or ".router." in k or ".moe.gate." in k for k in known) else "duet"
+
+
+def _accepts(source: str, fmt: str) -> bool:
+    if source == "auto":
+        return True
+    if source == "samenav":
+        return fmt in ("samenav", "lightning")
+    return fmt in ("duet", "same")  # DUET, ScaleVLN and SAME share names; a dense file upcycles into SAME's experts
+
+
+def checkpoint_tensors(raw: Mapping[str, Any], fmt: str) -> dict[str, Tensor]:
+    """The tensors of a file of format ``fmt`` (``detect_format``), under the names its rules expect."""
+    if fmt == "lightning":
+        state = raw["state_dict"]
+        return {k[len(LIGHTNING_PREFIX):]: v for k, v in state.items()
+                if k.startswith(LIGHTNING_PREFIX) and isinstance(v, Tensor)}  # fmt: skip
+    return unwrap_checkpoint(raw)
+
+
+def load_checkpoint(policy: nn.Module, checkpoint: str | Path | Mapping[str, Any], source: str = "auto",
+                    name: str | None = None) -> LoadReport:
+    """Load a samenav policy file or training ``.ckpt``, or a DUET / ScaleVLN / SAME checkpoint, into ``policy``.
+
+    ``source="auto"`` takes the format from the file (``detect_format``); a named source must agree with it.
+    A shape that does not fit raises ``CheckpointShapeError`` with the overrides that would fit, if any.
+    ``name``: what messages call an already loaded ``checkpoint`` (default: its path, or "checkpoint").
+    """
     if source not in SOURCES:
         raise ValueError(f"unknown checkpoint source {source!r}; valid choices: {', '.join(SOURCES)}")
-    raw = checkpoint if isinstance(checkpoint, Mapping) else _read_raw(checkpoint)
-    is_samenav = raw.get("format") == CHECKPOINT_FORMAT
-    where = "" if isinstance(checkpoint, Mapping) else f" {checkpoint}"
-    converted, report = convert_state_dict(
-        unwrap_checkpoint(raw), policy.state_dict(), rules=None if is_samenav else DUET_RULES,
-        name=f"{'samenav' if is_samenav else source} checkpoint{where}",
-    )
+    raw = checkpoint if isinstance(checkpoint, Mapping) else read_raw(checkpoint)
+    where = f"checkpoint {name or ('' if isinstance(checkpoint, Mapping) else checkpoint)}".strip()
+    target = policy.state_dict()
+    try:
+        fmt = detect_format(raw, set(target))
+    except ValueError as err:
+        raise ValueError(f"{where}: cannot tell which codebase wrote it: {err}") from None
+    if not _accepts(source, fmt):
+        raise ValueError(f"{where} is a {fmt} checkpoint, not {source}; use source auto (init_source=auto) or "
+                         f"{'samenav' if fmt in ('samenav', 'lightning') else 'duet / scalevln / same'}")
+    tensors = checkpoint_tensors(raw, fmt)
+    duet_named = fmt in ("duet", "same")
+    label = (source if source not in ("auto", "samenav") else fmt) + f" {where}"
+    try:
+        converted, report = convert_state_dict(tensors, target, rules=DUET_RULES if duet_named else None,
+                                               name=label)
+    except CheckpointShapeError as err:
+        hint = _overrides_hint(tensors, policy) if duet_named else None
+        raise err.with_hint(hint) from None
     _load_into(policy, converted)
     return report
+
+
+# -- the model sizes a DUET-family checkpoint implies --------------------------------------------------------------
+def _indices(names: Iterable[str], pattern: str) -> set[int]:
+    regex = re.compile(pattern)
+    return {int(m.group(1)) for k in names if (m := regex.match(k))}
+
+
+def infer_model_sizes(tensors: Mapping[str, Tensor]) -> dict[str, tuple[Any, str]]:
+    """``model.*`` / ``moe.*`` key -> (value, evidence) for the sizes a DUET / ScaleVLN / SAME checkpoint's tensors
+    fix: feature sizes, vocabulary, hidden / FFN width, layer counts, experts. Keys it cannot see (heads) are absent.
+    """
+    t = strip_prefixes(tensors)
+    out: dict[str, tuple[Any, str]] = {}
+
+    def shape(name: str) -> tuple[int, ...] | None:
+        return tuple(t[name].shape) if name in t else None
+
+    def put(key: str, value: Any, name: str) -> None:
+        out[key] = (value, f"{name} {list(t[name].shape)}")
+
+    def from_dim(key: str, name: str, dim: int, offset: int = 0) -> None:
+        if (s := shape(name)) is not None and len(s) > dim:
+            out[key] = (s[dim] - offset, f"{name} {list(s)}")
+
+    from_dim("model.vocab_size", "embeddings.word_embeddings.weight", 0)
+    from_dim("model.hidden_size", "embeddings.word_embeddings.weight", 1)
+    from_dim("model.max_text_len", "embeddings.position_embeddings.weight", 0)
+    from_dim("model.type_vocab_size", "embeddings.token_type_embeddings.weight", 0)
+    from_dim("model.img_feat_dim", "img_embeddings.img_linear.weight", 1)
+    from_dim("model.obj_feat_dim", "img_embeddings.obj_linear.weight", 1)
+    from_dim("model.angle_feat_dim", "img_embeddings.loc_linear.weight", 1, offset=3)
+    from_dim("model.max_action_steps", "global_encoder.gmap_step_embeddings.weight", 0)
+    for name in ("lang_encoder.layer.0.intermediate.dense.weight",
+                 "img_embeddings.pano_encoder.layers.0.linear1.weight"):
+        if name in t:
+            put("model.ffn_size", t[name].shape[0], name)
+            break
+    counts = {
+        "model.num_text_layers": (r"lang_encoder\.layer\.(\d+)\.", "lang_encoder.layer.{}"),
+        "model.num_pano_layers": (r"img_embeddings\.pano_encoder\.layers\.(\d+)\.",
+                                  "img_embeddings.pano_encoder.layers.{}"),
+        "model.num_local_layers": (r"local_encoder\.encoder\.x_layers\.(\d+)\.", "local_encoder.encoder.x_layers.{}"),
+        "model.num_global_layers": (r"global_encoder\.encoder\.x_layers\.(\d+)\.",
+                                    "global_encoder.encoder.x_layers.{}"),
+    }
+    for key, (pattern, label) in counts.items():
+        found = _indices(t, pattern)
+        if found:
+            out[key] = (max(found) + 1, f"{label.format('N')} for N = 0..{max(found)}")
+    experts = _indices(t, r".*\.experts\.(\d+)\.")
+    if experts:
+        example = next(k for k in t if ".experts." in k)
+        out["moe.num_experts"] = (max(experts) + 1, f"{example.split('.experts.')[0]}.experts.0 .. {max(experts)}")
+        position = ("ffn" if ".moe.experts." in example
+                    else "query" if ".att.query.experts." in example else "kv")  # fmt: skip
+        out["moe.position"] = (position, example)
+    return out
+
+
+def fitting_overrides(tensors: Mapping[str, Tensor], model_cfg: Mapping[str, Any]) -> list[tuple[str, Any, str]]:
+    """``(key, value, evidence)`` for every ``model.*`` size of ``model_cfg`` the checkpoint disagrees with."""
+    return [(key, value, evidence) for key, (value, evidence) in infer_model_sizes(tensors).items()
+            if key.startswith("model.") and model_cfg.get(key.removeprefix("model.")) != value]  # fmt: skip
+
+
+def policy_sizes(policy: nn.Module) -> dict[str, Any]:
+    """The ``model.*`` sizes of a built policy, read the same way as a checkpoint's (without the prefix)."""
+    return {k.removeprefix("model."): v for k, (v, _) in infer_model_sizes(export_duet_state_dict(policy)).items()
+            if k.startswith("model.")}  # fmt: skip
+
+
+def _overrides_hint(tensors: Mapping[str, Tensor], policy: nn.Module) -> str:
+    """The last line of a shape error: the overrides read off the checkpoint, or that there are none."""
+    fits = fitting_overrides(tensors, policy_sizes(policy))
+    if not fits:
+        return "no model.* override fits: the checkpoint's sizes are the configured ones, its tensors disagree"
+    return "overrides that fit this checkpoint: " + " ".join(f"{k}={_hydra_value(v)}" for k, v, _ in fits)
+
+
+def _hydra_value(value: Any) -> str:
+    return "null" if value is None else str(value)
 
 
 def resolve_text_init(spec: str | Path) -> Path:
@@ -390,7 +550,7 @@ def load_policy(path: str | Path) -> nn.Module:
     """Rebuild a ``SAMEPolicy`` from a samenav checkpoint written by ``save_policy`` / ``samenav.convert``."""
     from hydra.utils import instantiate
 
-    raw = _read_raw(path)
+    raw = read_raw(path)
     if not isinstance(raw, Mapping) or raw.get("format") != CHECKPOINT_FORMAT:
         raise ValueError(f"{path} is not a samenav policy checkpoint (format {CHECKPOINT_FORMAT})")
     model_cfg = {**raw["config"]["model"], "text_init": None}
@@ -402,17 +562,25 @@ def load_policy(path: str | Path) -> nn.Module:
 __all__ = [
     "BERT_RULES",
     "CHECKPOINT_FORMAT",
+    "DUET_FAMILY",
     "DUET_RULES",
+    "LIGHTNING_PREFIX",
     "SOURCES",
     "CheckpointShapeError",
     "LoadReport",
     "Rule",
+    "checkpoint_tensors",
     "convert_state_dict",
+    "detect_format",
     "export_duet_state_dict",
+    "fitting_overrides",
+    "infer_model_sizes",
     "load_bert_weights",
     "load_checkpoint",
     "load_policy",
+    "policy_sizes",
     "read_checkpoint",
+    "read_raw",
     "resolve_text_init",
     "save_policy",
     "strip_prefixes",

@@ -26,8 +26,9 @@ from typing import Any
 __all__ = ["generate"]
 
 
-def generate(preset: Any, out: str | Path, seed: int = 0, overrides: Mapping[str, Any] | None = None) -> Path:
+def generate(preset: Any, out: str | Path, seed: int = 0, overrides: Mapping[str, Any] | None = None,
+             layout: Any = None) -> Path:  # fmt: skip
     """Write the world ``preset`` under ``out`` and return the data root (see ``samenav.world.build.generate``)."""
     from samenav.world.build import generate as _generate
 
-    return _generate(preset, out, seed=seed, overrides=overrides)
+    return _generate(preset, out, seed=seed, overrides=overrides, layout=layout)

@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from samenav.data.layout import DataLayout
+from samenav.data.layout import DataLayout, resolve_layout
 from samenav.world.camera import Camera, VisualVocabulary
 from samenav.world.config import HOUSE_SPLITS, WorldConfig, load_preset, to_config
 from samenav.world.episodes.common import Encoder, HouseContext, quota
@@ -36,7 +36,7 @@ from samenav.world.episodes.soon import soon_records
 from samenav.world.graph import HouseGraph
 from samenav.world.house import House, build_house
 from samenav.world.objects import place_objects
-from samenav.world.writers.annotations import vlnce_vocab, write_json, write_jsonl, write_vlnce
+from samenav.world.writers.annotations import vlnce_vocab, write_json, write_task_file
 from samenav.world.writers.connectivity import write_connectivity, write_scans
 from samenav.world.writers.features import ObjectFeatureWriter, ViewFeatureWriter
 
@@ -113,22 +113,19 @@ def _house_episodes(ctx: HouseContext, cfg: WorldConfig, ann: _Annotations, shar
             ann.add("scalevln", split, scalevln_records(ctx, count("scalevln"), ann.next_id["scalevln"]))  # fmt: skip
 
 
-def _write_annotations(layout: DataLayout, ann: _Annotations) -> dict[str, dict[str, int]]:
+def _write_annotations(layout: DataLayout, ann: _Annotations, encoder: Encoder) -> dict[str, dict[str, int]]:
     counts: dict[str, dict[str, int]] = defaultdict(dict)
     ce_vocab = vlnce_vocab(ep["instruction"]["instruction_text"] for (t, _), eps in sorted(ann.records.items())
                            if t == "r2r_ce" for ep in eps)  # fmt: skip
     for (task, split), recs in sorted(ann.records.items()):
-        if not recs:
-            continue
+        if not recs or split not in layout.task_splits(task):
+            continue  # a split the layout's release does not have (SAME ships no RxR test) is not written
         path = layout.annotations(task, split)
-        if task in ("r2r", "reverie", "cvdn"):
-            write_json(path, recs)
-        elif task in ("soon", "rxr_en", "scalevln"):
-            write_jsonl(path, recs)
-        elif task == "r2r_ce":
-            write_vlnce(path, recs, ce_vocab)
-        counts[task][split] = len(recs)
+        counts[task][split] = write_task_file(path, task, recs, encode=lambda t: encoder.encode(t, 512),
+                                              ce_vocab=ce_vocab)  # fmt: skip
     for split, scenes in sorted(ann.objnav.items()):
+        if split not in layout.task_splits("objnav"):
+            continue
         folder = layout.annotations("objnav", split)
         for scan, scene in scenes.items():
             write_json(folder / f"{scan}.json", scene)
@@ -136,7 +133,8 @@ def _write_annotations(layout: DataLayout, ann: _Annotations) -> dict[str, dict[
     return {t: dict(sorted(s.items())) for t, s in sorted(counts.items())}
 
 
-def write_world(cfg: WorldConfig, out: Path, seed: int = 0) -> Path:
+def write_world(cfg: WorldConfig, out: Path, seed: int = 0,
+                layout: DataLayout | str | Mapping[str, Any] | None = None) -> Path:  # fmt: skip
     """Generate the world described by ``cfg`` into ``out``; returns the data root.
 
     ``out`` must be new, empty or a previously generated world (which is replaced as a whole, so no stale scene or
@@ -153,7 +151,7 @@ def write_world(cfg: WorldConfig, out: Path, seed: int = 0) -> Path:
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
     try:
-        _write(cfg, tmp, seed)
+        _write(cfg, tmp, seed, layout)
         if out.is_dir():
             old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old.", dir=out.parent))
             os.rename(out, old / "world")
@@ -167,9 +165,9 @@ def write_world(cfg: WorldConfig, out: Path, seed: int = 0) -> Path:
     return out
 
 
-def _write(cfg: WorldConfig, out: Path, seed: int) -> None:
+def _write(cfg: WorldConfig, out: Path, seed: int, layout: DataLayout | str | Mapping[str, Any] | None) -> None:
     start = time.perf_counter()
-    layout = DataLayout(out)
+    layout = resolve_layout(out, layout)
     vocab = VisualVocabulary(cfg.camera.feature_dim, cfg.camera.vocab_seed)
     encoder = Encoder()
     ann = _Annotations()
@@ -207,24 +205,28 @@ def _write(cfg: WorldConfig, out: Path, seed: int) -> None:
                          house.num_viewpoints, len(house.objects), time.perf_counter() - start)  # fmt: skip
     write_scans(layout.connectivity, scans)
     write_json(layout.path("reverie_bboxes"), bboxes)
-    counts = _write_annotations(layout, ann)
+    counts = _write_annotations(layout, ann, encoder)
     manifest = {
         "preset": cfg.name,
         "seed": seed,
         "houses": houses_by_split,
         "episodes": counts,
         "config": dataclasses.asdict(cfg),
+        "layout": layout.config(),
     }
     write_json(out / MANIFEST, manifest)
     log.info("world %s (seed %d) generated in %.1f s", cfg.name, seed, time.perf_counter() - start)
 
 
 def generate(preset: str | WorldConfig | Mapping[str, Any], out: str | Path, seed: int = 0,
-             overrides: Mapping[str, Any] | None = None) -> Path:  # fmt: skip
+             overrides: Mapping[str, Any] | None = None,
+             layout: DataLayout | str | Mapping[str, Any] | None = None) -> Path:  # fmt: skip
     """Write the procedural world ``preset`` (``conf/world/{preset}.yaml``) under ``out``; returns the data root.
 
     ``overrides`` are dotted preset keys (``{"houses.train": 8, "camera.feature_dim": 768}``); unknown presets or
-    keys raise with the list of valid ones. Same preset, overrides and seed -> byte-identical files.
+    keys raise with the list of valid ones. Same preset, overrides and seed -> byte-identical files. ``layout``
+    (a preset name of ``conf/data/layout``, a mapping of layout keys or a ``DataLayout``) names the files written;
+    default: samenav's own layout.
     """
     if isinstance(preset, str):
         cfg = load_preset(preset, overrides)
@@ -232,7 +234,7 @@ def generate(preset: str | WorldConfig | Mapping[str, Any], out: str | Path, see
         if overrides:
             raise ValueError("overrides apply to a preset name; pass them inside the config mapping instead")
         cfg = to_config(preset)
-    return write_world(cfg, Path(out), int(seed))
+    return write_world(cfg, Path(out), int(seed), layout)
 
 
 def read_manifest(root: Path) -> dict[str, Any]:

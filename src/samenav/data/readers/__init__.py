@@ -49,6 +49,7 @@ def read_episodes(
     graphs: Mapping[str, Any] | None = None,
     tokenizer: BertTokenizer | None = None,
     max_tokens: int | None = None,
+    limit: int | None = None,
 ) -> list[Episode]:
     """Episodes of ``task`` / ``split``.
 
@@ -62,6 +63,7 @@ def read_episodes(
             reference path is recomputed (CVDN planner paths, long ObjectNav training demonstrations).
         tokenizer: for tasks whose files hold raw text (default: bert-base-uncased).
         max_tokens: instruction budget instead of ``MAX_TOKENS[task]``.
+        limit: read only the first ``limit`` records of each file (a format check: ``samenav.data.check``).
     """
     if task not in TASKS:
         raise ValueError(f"unknown task {task!r}; valid tasks: {', '.join(TASKS)}")
@@ -71,7 +73,7 @@ def read_episodes(
     budget = max_tokens if max_tokens is not None else MAX_TOKENS[task]
     if budget < 2:
         raise ValueError(f"max_tokens must leave room for [CLS] and [SEP], got {budget}")
-    ctx = Context(task=task, split=split, graphs=graphs, max_tokens=budget, _tokenizer=tokenizer)
+    ctx = Context(task=task, split=split, graphs=graphs, max_tokens=budget, _tokenizer=tokenizer, limit=limit)
     if task == "r2r":
         return read_r2r(path, ctx)
     if task == "reverie":

@@ -174,10 +174,12 @@ def load_json_list(path: Path) -> list[Any]:
     return data
 
 
-def load_jsonl(path: Path) -> list[tuple[int, Any]]:
-    """``(line number, object)`` per non-empty line, so errors can name the line."""
-    out = []
+def load_jsonl(path: Path, limit: int | None = None) -> list[tuple[int, Any]]:
+    """``(line number, object)`` per non-empty line (the first ``limit`` ones), so errors can name the line."""
+    out: list[tuple[int, Any]] = []
     for n, line in enumerate(_open_text(path).splitlines(), start=1):
+        if limit is not None and len(out) >= limit:
+            break
         if not line.strip():
             continue
         try:
@@ -189,11 +191,38 @@ def load_jsonl(path: Path) -> list[tuple[int, Any]]:
     return out
 
 
-def records(path: Path, jsonl: bool) -> list[Record]:
-    """The file's records, each a ``Record`` indexed by list position (JSON) or line number (JSON lines)."""
+def load_json_list_head(path: Path, limit: int) -> list[Any]:
+    """The first ``limit`` elements of a JSON list, parsed one by one: a data check reads a multi-GB augmentation
+    file's first records without parsing the rest (which is not validated)."""
+    text = _open_text(path)
+    decoder = json.JSONDecoder()
+    i = len(text) - len(text.lstrip())
+    if not text[i : i + 1] == "[":
+        raise ValueError(f"{path}: expected a JSON list of records, it does not start with '['")
+    out: list[Any] = []
+    i += 1
+    while len(out) < limit:
+        while i < len(text) and text[i] in " \t\r\n,":
+            i += 1
+        if i >= len(text) or text[i] == "]":
+            break
+        try:
+            obj, i = decoder.raw_decode(text, i)
+        except json.JSONDecodeError as e:
+            raise ValueError(f"{path}: record {len(out)} is not valid JSON at line {e.lineno} column {e.colno}: "
+                             f"{e.msg}") from None  # fmt: skip
+        out.append(obj)
+    return out
+
+
+def records(path: Path, jsonl: bool, limit: int | None = None) -> list[Record]:
+    """The file's records, each a ``Record`` indexed by list position (JSON) or line number (JSON lines); with
+    ``limit``, only the first ``limit`` records are read (a cheap format check)."""
     if jsonl:
-        return [Record(obj, path, f"at line {n}") for n, obj in load_jsonl(path)]
-    return [Record(obj, path, i) for i, obj in enumerate(load_json_list(path))]
+        lines = load_jsonl(path) if limit is None else load_jsonl(path, limit)
+        return [Record(obj, path, f"at line {n}") for n, obj in lines]
+    data = load_json_list(path) if limit is None else load_json_list_head(path, limit)
+    return [Record(obj, path, i) for i, obj in enumerate(data)]
 
 
 # ----------------------------------------------------------------------------------------------- episodes
@@ -209,6 +238,7 @@ class Context:
     max_tokens: int
     _tokenizer: BertTokenizer | None = None
     scan_key: str = "scan"  # the field the scan id comes from, for messages (``scene_id`` in Habitat files)
+    limit: int | None = None  # read only the first records of each file (``samenav.data.check``)
 
     @property
     def tokenizer(self) -> BertTokenizer:

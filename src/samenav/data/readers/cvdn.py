@@ -38,7 +38,7 @@ def cvdn_instruction(rec: Record) -> str:
 
 def read_cvdn(path: Path, ctx: Context) -> list[Episode]:
     episodes = []
-    for rec in records(path, jsonl=False):
+    for rec in records(path, jsonl=False, limit=ctx.limit):
         inst_idx = rec.rid = rec.get("inst_idx", ID)
         scan = rec.get("scan", STR)
         start_pano = rec.sub("start_pano")

@@ -52,12 +52,12 @@ def read_objnav(folder: Path, ctx: Context) -> list[Episode]:
     refine = "val" not in ctx.split
     ctx.scan_key = "scene_id"
     episodes = []
-    for file in files:
+    for file in files if ctx.limit is None else files[:2]:  # a format check reads two scenes
         data = load_json_list(file)
         if not data:
             raise ValueError(f"{file}: empty; expected [goal table, episode, ...]")
         objects = Record(data[0], file, 0)
-        for i, raw in enumerate(data[1:], start=1):
+        for i, raw in enumerate(data[1:] if ctx.limit is None else data[1 : 1 + ctx.limit], start=1):
             rec = Record(raw, file, i)
             episode_id = rec.rid = rec.get("episode_id", ID)
             scan = scan_of_scene(rec.get("scene_id", STR))

@@ -33,7 +33,7 @@ def r2r_instructions(rec: Record) -> list[tuple[str, list[int]]]:
 
 def read_r2r(path: Path, ctx: Context) -> list[Episode]:
     episodes = []
-    for rec in records(path, jsonl=False):
+    for rec in records(path, jsonl=False, limit=ctx.limit):
         scan, path_id, vps, heading = r2r_episode_fields(rec)
         distance = rec.get("distance", FLOAT, None)
         # Augmentation files in this shape carry their own ids (ScaleVLN ``instr_ids``); official files derive them.

@@ -43,7 +43,7 @@ def reverie_obj2vps(bboxes_path: str | Path) -> dict[str, list[str]]:
 
 
 def read_reverie(path: Path, ctx: Context, bboxes: Path) -> list[Episode]:
-    recs = records(path, jsonl=False)
+    recs = records(path, jsonl=False, limit=ctx.limit)
     obj2vps, obj2name = _parse_bboxes(bboxes) if any("objId" in r for r in recs) else ({}, {})
     episodes = []
     for rec in recs:

@@ -20,7 +20,7 @@ def read_scalevln(path: Path, ctx: Context) -> list[Episode]:
     if path.suffix == ".json":
         return read_r2r(path, ctx)
     episodes = []
-    for rec in records(path, jsonl=True):
+    for rec in records(path, jsonl=True, limit=ctx.limit):
         instr_id = rec.rid = rec.get("instr_id", ID)
         enc = ctx.cut(rec.get("instr_encoding", INTS))
         text = rec.get("instruction", STR, None)

@@ -19,7 +19,7 @@ SOON_EVAL_HEADING = 1.52
 
 def read_soon(path: Path, ctx: Context) -> list[Episode]:
     episodes = []
-    for rec in records(path, jsonl=True):
+    for rec in records(path, jsonl=True, limit=ctx.limit):
         path_id = rec.rid = rec.get("path_id", ID)
         scan = rec.get("scan", STR)
         vps = rec.get("path", STRS)

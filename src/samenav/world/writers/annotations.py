@@ -5,7 +5,7 @@ from __future__ import annotations
 import gzip
 import json
 import re
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -54,3 +54,63 @@ def write_vlnce(path: Path, episodes: Sequence[dict[str, Any]], vocab: Mapping[s
         ins = ep["instruction"]
         ins["instruction_tokens"] = [index.get(w, 1) for w in vlnce_words(ins["instruction_text"])]
     return write_json_gz(path, {"episodes": list(episodes), "instruction_vocab": dict(vocab)})
+
+
+# ----------------------------------------------------------------------------------------------- per-layout formats
+
+
+def same_rxr_records(records: Iterable[Mapping[str, Any]], encode: Callable[[str], list[int]]) -> list[dict[str, Any]]:
+    """RxR guide records in the SAME release's ``RXR-EN_{split}_enc.json`` shape: English guides only, one
+    instruction a record in R2R's lists, BERT ids pre-encoded (SAME keeps up to 512)."""
+    out = []
+    for r in records:
+        if not str(r["language"]).startswith("en"):
+            continue
+        out.append({"path_id": r["path_id"], "instruction_id": r["instruction_id"], "scan": r["scan"],
+                    "path": r["path"], "heading": r["heading"], "language": r["language"],
+                    "instructions": [r["instruction"]], "instr_encodings": [encode(r["instruction"])]})  # fmt: skip
+    return out
+
+
+def r2r_shaped_augmentation(records: Iterable[Mapping[str, Any]]) -> list[dict[str, Any]]:
+    """ScaleVLN augmentation lines (``instr_id``, ``instr_encoding``) as ScaleVLN's R2R-shaped ``.json`` file: one
+    record per path with ``instructions`` / ``instr_encodings`` and the ids in ``instr_ids``."""
+    out = []
+    for r in records:
+        path_id = str(r["instr_id"]).rsplit("_", 1)[0]
+        out.append({"path_id": path_id, "scan": r["scan"], "path": r["path"], "heading": r["heading"],
+                    "instructions": [r["instruction"]], "instr_encodings": [r["instr_encoding"]],
+                    "instr_ids": [r["instr_id"]]})  # fmt: skip
+    return out
+
+
+def write_task_file(
+    path: Path,
+    task: str,
+    records: Sequence[dict[str, Any]],
+    *,
+    encode: Callable[[str], list[int]],
+    ce_vocab: Mapping[str, Any],
+) -> int:
+    """Write one task's split in the format its layout path names (``.json`` / ``.jsonl`` / ``.json.gz``); returns
+    the number of records written. RxR and the augmentation come in two shapes (see ``samenav.data.readers``)."""
+    if task in ("r2r", "reverie", "cvdn"):
+        write_json(path, records)
+    elif task == "soon":
+        write_jsonl(path, records)
+    elif task == "rxr_en":
+        if path.suffix == ".json":
+            records = same_rxr_records(records, encode)
+            write_json(path, records)
+        else:
+            write_jsonl(path, records)
+    elif task == "scalevln":
+        if path.suffix == ".json":
+            write_json(path, r2r_shaped_augmentation(records))
+        else:
+            write_jsonl(path, records)
+    elif task == "r2r_ce":
+        write_vlnce(path, records, ce_vocab)
+    else:
+        raise ValueError(f"no annotation writer for task {task!r}")
+    return len(records)

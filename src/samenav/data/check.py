@@ -1,0 +1,213 @@
+"""``python -m samenav.data.check ROOT [layout=NAME] [tasks=a,b] [splits=x,y] [layout.KEY=VALUE ...]``.
+
+Lists, per task and split, the files of a data root that are found, missing or malformed, so a user learns before
+any training starts (``NavDataModule.setup`` runs the same check for the tasks it needs) which file of a release is
+absent or in the wrong shape. Cheap on real data: annotation files are read through the task's own reader but only
+their first records; feature files are opened and their keys compared with the scans of the connectivity; the
+graphs are parsed only where a record names them. Exit status 0 when everything asked for is there, 2 otherwise.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from samenav.data.episode import TASKS
+from samenav.data.layout import DataLayout, available_layouts, resolve_layout
+
+SAMPLE_RECORDS = 3  # records read per annotation file (per scene file for ObjectNav)
+OBJECT_FEATURE_TASKS = ("reverie", "soon")
+
+
+@dataclass(frozen=True)
+class Finding:
+    """One file (or folder) the check looked at."""
+
+    task: str  # "" for the files every task shares (connectivity, view features)
+    split: str
+    what: str
+    path: Path
+    status: str  # "ok" | "missing" | "malformed"
+    detail: str = ""
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "ok"
+
+    def line(self, root: Path) -> str:
+        try:
+            shown = str(self.path.relative_to(root))
+        except ValueError:
+            shown = str(self.path)
+        label = f"{self.task} {self.split}".strip() or "shared"
+        detail = f": {self.detail}" if self.detail else ""
+        return f"{self.status:<9} {label:<22} {self.what:<16} {shown}{detail}"
+
+
+def _message(err: BaseException) -> str:
+    text = str(err.args[0]) if isinstance(err, KeyError) and err.args else str(err)
+    return text.splitlines()[0] if text else type(err).__name__
+
+
+def _scans(layout: DataLayout) -> tuple[Finding, list[str], Any]:
+    from samenav.sim.graph import Connectivity
+
+    folder = layout.connectivity
+    if not folder.is_dir():
+        return Finding("", "", "connectivity", folder, "missing"), [], None
+    try:
+        graphs = Connectivity.load(folder)
+        if graphs.scans:
+            graphs[graphs.scans[0]]  # parse one graph: a malformed format shows here
+    except (ValueError, OSError, KeyError) as err:
+        return Finding("", "", "connectivity", folder, "malformed", _message(err)), [], None
+    return Finding("", "", "connectivity", folder, "ok", f"{len(graphs.scans)} scans"), list(graphs.scans), graphs
+
+
+def _hdf5(path: Path, what: str, task: str, scans: Sequence[str], need_all: bool) -> Finding:
+    """An HDF5 file keyed ``{scan}_{viewpoint}``: its keys must cover the scans (all of them for view features;
+    object files skip viewpoints without objects, so any scan key counts)."""
+    import h5py
+
+    if path.is_dir():
+        return Finding(task, "", what, path, "malformed", "a folder (the SAME release's LMDB format?); samenav reads "
+                       "HDF5 files keyed {scan}_{viewpoint}, as DUET writes them")  # fmt: skip
+    if not path.is_file():
+        return Finding(task, "", what, path, "missing")
+    try:
+        with h5py.File(path, "r") as f:
+            keyed = {k.rpartition("_")[0] for k in f}
+    except OSError as err:
+        return Finding(task, "", what, path, "malformed", f"not an HDF5 file ({_message(err)})")
+    absent = [s for s in scans if s not in keyed]
+    if scans and (absent if need_all else len(absent) == len(scans)):
+        shown = ", ".join(absent[:5]) + (f" (+{len(absent) - 5} more)" if len(absent) > 5 else "")
+        return Finding(task, "", what, path, "malformed", f"no '{{scan}}_{{viewpoint}}' keys for scans {shown}")
+    return Finding(task, "", what, path, "ok", f"{len(scans) - len(absent)} of {len(scans)} scans")
+
+
+def _annotations(layout: DataLayout, task: str, split: str, graphs: Any) -> Finding:
+    from samenav.data.readers import read_episodes
+
+    if not has_split(layout, task, split):
+        known = ", ".join(layout.task_splits(task))
+        return Finding(task, split, "annotations", layout.root, "missing",
+                       f"layout {layout.name!r} has no {split!r} split for {task} (it has {known})")  # fmt: skip
+    path = layout.annotations(task, split)
+    if not path.exists():
+        return Finding(task, split, "annotations", path, "missing")
+    try:
+        episodes = read_episodes(task, split, layout, graphs=graphs, limit=SAMPLE_RECORDS)
+    except FileNotFoundError as err:  # a file the reader needs beside the annotations (REVERIE's BBoxes.json)
+        return Finding(task, split, "annotations", path, "missing", _message(err))
+    except (ValueError, KeyError, OSError) as err:
+        return Finding(task, split, "annotations", path, "malformed", _message(err))
+    if not episodes and task != "rxr_en":
+        return Finding(task, split, "annotations", path, "malformed", "no records")
+    return Finding(task, split, "annotations", path, "ok", f"first {len(episodes)} episodes read")
+
+
+def has_split(layout: DataLayout, task: str, split: str) -> bool:
+    names = layout.task_splits(task)
+    return task not in layout.splits or split in names or split in names.values()
+
+
+def requested_splits(layout: DataLayout, task: str, splits: Iterable[str] | None, strict: bool) -> list[str]:
+    """The splits to check for ``task``: all it has, or those asked for (only those it has unless ``strict``)."""
+    if splits is None:
+        return list(layout.task_splits(task))
+    return [s for s in splits if strict or has_split(layout, task, s)]
+
+
+def check(
+    layout: DataLayout,
+    tasks: Iterable[str] | None = None,
+    splits: Iterable[str] | Mapping[str, Iterable[str]] | None = None,
+) -> list[Finding]:
+    """Findings for the shared files and every (task, split) asked for.
+
+    Args:
+        tasks: task names (default: every task; then ``splits`` only checks the tasks that have those splits).
+        splits: split names for every task, or task -> split names (default: the splits the layout gives each task).
+    """
+    strict = tasks is not None
+    tasks = list(TASKS if tasks is None else tasks)
+    for task in tasks:
+        if task not in TASKS:
+            raise ValueError(f"unknown task {task!r}; valid tasks: {', '.join(TASKS)}")
+    conn, scans, graphs = _scans(layout)
+    out = [conn, _hdf5(layout.path("view_features"), "view features", "", scans, need_all=True)]
+    for task in tasks:
+        if task in OBJECT_FEATURE_TASKS:
+            path = layout.object_features(task)
+            assert path is not None
+            out.append(_hdf5(path, "object features", task, scans, need_all=False))
+        asked = splits.get(task) if isinstance(splits, Mapping) else splits
+        for split in requested_splits(layout, task, asked, strict):
+            out.append(_annotations(layout, task, split, graphs))
+    return out
+
+
+def report(layout: DataLayout, findings: Sequence[Finding]) -> str:
+    counts = {s: sum(f.status == s for f in findings) for s in ("ok", "missing", "malformed")}
+    lines = [f"data root {layout.root} (layout {layout.name})"]
+    lines += [f"  {f.line(layout.root)}" for f in findings]
+    lines.append(f"{len(findings)} checked: {counts['ok']} ok, {counts['missing']} missing, "
+                 f"{counts['malformed']} malformed")  # fmt: skip
+    return "\n".join(lines)
+
+
+def problems(layout: DataLayout, findings: Sequence[Finding]) -> str:
+    """The lines of what is missing or malformed (what training stops with)."""
+    return "\n".join(f"  {f.line(layout.root)}" for f in findings if not f.ok)
+
+
+def _split_list(value: str) -> list[str]:
+    return [v for v in (x.strip() for x in value.split(",")) if v]
+
+
+def parse(argv: Sequence[str]) -> tuple[DataLayout, list[str] | None, list[str] | None]:
+    """``ROOT`` then ``key=value`` arguments; unknown keys are errors naming the valid ones."""
+    if not argv or "=" in argv[0] or argv[0].startswith("-"):
+        raise ValueError("usage: python -m samenav.data.check ROOT [layout=NAME] [tasks=a,b] [splits=x,y] "
+                         "[layout.KEY=VALUE ...]")  # fmt: skip
+    root = Path(argv[0]).expanduser()
+    name, tasks, splits, overrides = "samenav", None, None, {}
+    for arg in argv[1:]:
+        key, sep, value = arg.lstrip("+").partition("=")
+        if not sep:
+            raise ValueError(f"expected KEY=VALUE, got {arg!r}")
+        if key == "layout":
+            name = value
+        elif key == "tasks":
+            tasks = _split_list(value)
+        elif key == "splits":
+            splits = _split_list(value)
+        elif key.startswith(("layout.", "data.layout.")):
+            overrides[key.rpartition("layout.")[2]] = value
+        else:
+            raise ValueError(f"unknown option {key!r}; valid: layout ({', '.join(available_layouts())}), tasks, "
+                             "splits, layout.KEY")  # fmt: skip
+    if not root.is_dir():
+        raise ValueError(f"data root {root} does not exist")
+    return DataLayout.preset(name, root, **overrides), tasks, splits
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    try:
+        layout, tasks, splits = parse(list(sys.argv[1:] if argv is None else argv))
+        findings = check(layout, tasks, splits)
+    except ValueError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    print(report(layout, findings))
+    return 0 if all(f.ok for f in findings) else 2
+
+
+__all__ = ["Finding", "check", "main", "problems", "report", "resolve_layout"]
+
+if __name__ == "__main__":
+    sys.exit(main())
