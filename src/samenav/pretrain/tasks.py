@@ -138,8 +138,14 @@ def run_task(
     view_classes: ViewClassStore | None = None,
     mlm_mask_rate: float = 0.15,
     mrc_mask_rate: float = 0.15,
+    record: list[dict[str, Any]] | None = None,
 ) -> TaskResult:
-    """Walk the batch along its reference paths and compute ``task``'s loss at each element's readout step."""
+    """Walk the batch along its reference paths and compute ``task``'s loss at each element's readout step.
+
+    ``record``: a list that gets, per readout step, the elements read there, their step and their labels (map
+    token, its viewpoint and local token for SAP; object index and id for OG; the picked views for MRC; text
+    labels for MLM): what the tests check against the expert and the annotations.
+    """
     if task not in PROXY_TASKS:
         raise ValueError(f"unknown proxy task {task!r}; valid tasks: {', '.join(PROXY_TASKS)}")
     if task == "mrc" and (view_classes is None or heads.mrc is None):
@@ -179,6 +185,7 @@ def run_task(
             nav = select_nav(nav_all, index)
             elems = rows[here]
             step_text = text.select(torch.from_numpy(elems).to(device))
+            trace: dict[str, Any] = {"task": task, "step": step, "elems": elems.tolist()}
             if task == "sap":
                 active = np.zeros(b_size, dtype=bool)
                 active[elems] = True
@@ -190,6 +197,8 @@ def run_task(
                 valid = labels != IGNORE_INDEX
                 hit = out.fused_logits.detach().argmax(1).cpu().numpy() == labels
                 result.add(loss, int(valid.sum()), int((hit & valid).sum()))
+                trace.update(labels=labels.tolist(), local_labels=local.tolist(),
+                             label_vps=[memory.node_vp(b, int(a)) for b, a in zip(elems.tolist(), labels.tolist())])
             elif task == "og":
                 out = policy.navigate(step_text, pano, nav)
                 if out.obj_logits is not None:
@@ -199,6 +208,9 @@ def run_task(
                     hit = out.obj_logits.detach().argmax(1).cpu().numpy() == targets
                     result.add(grounding_loss(out.obj_logits, targets).sum(), int(valid.sum()),
                                int((hit & valid).sum()))  # fmt: skip
+                    ids = [batch.obj_ids[i] for i in here.tolist()]
+                    trace.update(targets=targets.tolist(),
+                                 target_ids=[d[t] if t >= 0 else None for d, t in zip(ids, targets.tolist())])
             elif task == "mrc":
                 assert picked is not None and view_classes is not None and heads.mrc is not None
                 lb = policy.local_branch
@@ -213,6 +225,7 @@ def run_task(
                 loss = F.kl_div(F.log_softmax(logits, -1), target, reduction="none").sum()
                 hit = logits.detach().argmax(1) == target.argmax(1)
                 result.add(loss, len(target), int(hit.sum()))
+                trace.update(picked=chosen.cpu().numpy(), targets=target.cpu().numpy())
             else:  # mlm
                 assert text_labels is not None and heads.mlm is not None
                 gb = policy.global_branch
@@ -224,6 +237,9 @@ def run_task(
                 target = labels_t[where]
                 loss = F.cross_entropy(logits, target, reduction="sum")
                 result.add(loss, int(where.sum()), int((logits.detach().argmax(1) == target).sum()))
+                trace.update(text_labels=labels_t.cpu().numpy())
+            if record is not None:
+                record.append(trace)
         if step < int(steps.max()):
             obs = env.step([paths[b][step + 1] if steps[b] > step else None for b in range(b_size)])
     return result

@@ -1,0 +1,51 @@
+"""Helpers for the pretraining tests: the tiny world, its MRC targets, and fast pretraining configs on it."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+import pytest
+from omegaconf import DictConfig
+
+FAST = [
+    "profile=smoke",
+    "logger=csv",
+    "~callbacks.progress",
+    "trainer.enable_progress_bar=false",
+    "trainer.enable_model_summary=false",
+    "data.batch_size=2",
+    "data.val_batch_size=4",
+    "data.heldout_max_episodes=2",
+    "torch_threads=1",
+]
+
+
+@pytest.fixture(scope="session")
+def view_classes_file(tiny_world: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The tiny world's MRC targets, written outside the shared world folder."""
+    from samenav.world.writers.view_classes import write_view_classes
+
+    return write_view_classes(tiny_world, tmp_path_factory.mktemp("mrc") / "view_classes.hdf5")
+
+
+@pytest.fixture
+def pretrain_cfg(tiny_world: Path, view_classes_file: Path) -> Callable[..., DictConfig]:
+    """``pretrain_cfg(run_dir, *overrides)``: the config of a fast pretraining run on the tiny world."""
+    from samenav.pretrain.config import compose_pretrain_config
+
+    def make(run_dir: Path, *overrides: str) -> DictConfig:
+        return compose_pretrain_config([*FAST, f"data.root={tiny_world}", f"data.mrc_targets={view_classes_file}",
+                                        *overrides], run_dir)  # fmt: skip
+
+    return make
+
+
+@pytest.fixture(scope="session")
+def world_data(tiny_world: Path):
+    """A pretraining datamodule on the tiny world (R2R, REVERIE and ScaleVLN sources), set up."""
+    from samenav.pretrain.data import PretrainDataModule
+
+    dm = PretrainDataModule(sources={"r2r": 1, "reverie": 1, "scalevln": 1}, root=tiny_world, heldout_max_episodes=4)
+    dm.setup("fit")
+    return dm

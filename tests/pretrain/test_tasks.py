@@ -1,0 +1,113 @@
+"""Each proxy task's inputs, head and loss on the tiny world: SAP's labels are the expert's actions, OG's the
+target object, MRC's the masked views' class distributions, MLM's the masked word pieces (conditioned on the
+trajectory's panoramas)."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+import torch
+
+from samenav.agent.expert import IGNORE_INDEX
+from samenav.models.policy import build_policy
+from samenav.pretrain.heads import PretrainHeads
+from samenav.pretrain.tasks import PROXY_TASKS, check_tasks, draw_task, local_labels, run_task, tasks_for
+from samenav.sim.view_classes import ViewClassStore
+
+
+@pytest.fixture
+def model(view_classes_file):
+    torch.manual_seed(0)
+    policy = build_policy("tiny")
+    heads = PretrainHeads(policy, mlm=True, mrc_classes=ViewClassStore(view_classes_file).num_classes, num_heads=4,
+                          ffn_size=128, dropout=0.1, attn_dropout=0.1, eps=1e-12)  # fmt: skip
+    return policy, heads
+
+
+def _run(task, model, dm, source, n=6, seed=0, view_classes=None, record=None):
+    policy, heads = model
+    episodes = dm.train_episodes[source][:n]
+    return run_task(task, policy, heads, dm.resources.env(source), episodes, np.random.default_rng(seed),
+                    graphs=dm.resources.graphs, view_classes=view_classes, record=record), episodes  # fmt: skip
+
+
+def test_sap_labels_are_the_expert_actions_along_the_path(model, world_data):
+    record: list[dict] = []
+    result, episodes = _run("sap", model, world_data, "r2r", record=record)
+    seen = 0
+    for trace in record:
+        for b, label, vp, local in zip(trace["elems"], trace["labels"], trace["label_vps"], trace["local_labels"]):
+            path = episodes[b].path
+            if trace["step"] == len(path) - 1:
+                assert label == 0 and local == 0  # at the path end the expert stops
+            else:
+                assert vp == path[trace["step"] + 1]  # else it heads to the next path viewpoint ...
+                assert local > 0  # ... which is a navigable view of the current panorama
+            seen += 1
+    assert seen == len(episodes) == result.count
+    assert result.loss.item() > 0 and result.loss.requires_grad
+
+
+def test_local_labels_map_global_nodes_to_their_views():
+    nav = SimpleNamespace(
+        local_to_global=torch.tensor([[0, -1, 2, 3, -1], [0, 1, -1, -1, -1], [0, 4, 4, -1, -1]]),
+        local_nav_mask=torch.tensor([[1, 0, 1, 1, 0], [1, 1, 0, 0, 0], [1, 0, 1, 0, 0]], dtype=torch.bool),
+    )
+    assert local_labels(nav, np.array([3, 0, 4])).tolist() == [3, 0, 2]  # the first navigable view of the node
+    assert local_labels(nav, np.array([5, IGNORE_INDEX, 2])).tolist() == [IGNORE_INDEX] * 3
+
+
+def test_og_label_is_the_target_object(model, world_data):
+    record: list[dict] = []
+    result, episodes = _run("og", model, world_data, "reverie", n=8, record=record)
+    labelled = 0
+    for trace in record:
+        assert trace["step"] == len(episodes[trace["elems"][0]].path) - 1  # read at the path end
+        for b, target, obj in zip(trace["elems"], trace["targets"], trace["target_ids"]):
+            if target != IGNORE_INDEX:
+                assert obj == str(episodes[b].obj_id)
+                labelled += 1
+    assert labelled == result.count > 0
+
+
+def test_mrc_targets_are_the_masked_views_distributions(model, world_data, view_classes_file):
+    store = ViewClassStore(view_classes_file)
+    record: list[dict] = []
+    result, _ = _run("mrc", model, world_data, "r2r", view_classes=store, record=record)
+    picked = sum(int(t["picked"].sum()) for t in record)
+    assert picked == result.count > 0
+    for trace in record:
+        assert trace["picked"].any(axis=1).all()  # at least one masked view per panorama
+        np.testing.assert_allclose(trace["targets"].sum(1), 1.0, atol=1e-5)
+    assert result.loss.item() >= 0  # a KL divergence
+
+
+def test_mlm_predicts_masked_tokens_from_the_trajectory(model, world_data):
+    policy, heads = model
+    record: list[dict] = []
+    result, episodes = _run("mlm", model, world_data, "r2r", record=record)
+    labels = np.concatenate([t["text_labels"][t["text_labels"] != IGNORE_INDEX] for t in record])
+    assert len(labels) == result.count > 0
+    for trace in record:  # the whole trajectory: read at the path end
+        assert all(trace["step"] == len(episodes[b].path) - 1 for b in trace["elems"])
+    result.loss.backward()
+    assert heads.mlm is not None and heads.mlm.word_embeddings[0] is policy.text_embeddings.word_embeddings  # tied
+    # the text is conditioned on the panoramas: MLM trains the panorama encoder and the global cross-attention
+    assert policy.pano_embeddings.img_linear.weight.grad.abs().sum() > 0
+    assert policy.global_branch.layers[0].cross_attn.attn.query.weight.grad.abs().sum() > 0
+
+
+def test_task_names_and_mix():
+    with pytest.raises(ValueError, match="valid tasks: mlm, mrc, sap, og"):
+        check_tasks({"itm": 1.0})
+    with pytest.raises(ValueError, match="at least one > 0"):
+        check_tasks({"mlm": 0})
+    assert PROXY_TASKS == ("mlm", "mrc", "sap", "og")
+    tasks = check_tasks({"mlm": 1, "mrc": 1, "sap": 2, "og": 1})
+    assert tasks_for({"r2r"}, tasks, mrc_available=False) == {"mlm": 1.0, "sap": 2.0}  # og needs target objects
+    assert set(tasks_for({"reverie", "soon"}, tasks, mrc_available=True)) == set(PROXY_TASKS)
+    rng = np.random.default_rng(0)
+    draws = [draw_task({"mlm": 1.0, "sap": 3.0}, rng) for _ in range(2000)]
+    assert 0.72 < draws.count("sap") / len(draws) < 0.78
