@@ -20,6 +20,7 @@ seed: 0
 torch_threads: null         # intra-op CPU threads (null = torch's default); 1 on a busy shared machine
 matmul_precision: highest   # fp32 matmuls in fp32; medium = bf16 products, fp32 sums (CPUs with bf16 units); GPUs: TF32 at high
 ckpt_path: null            # a .ckpt to resume from, or `last` (this run dir's checkpoints/last.ckpt)
+overwrite: false           # true: a fresh run may replace the finished run in its folder (docs/runs.md)
 init_from: null            # weights to initialise the policy from (no optimizer state)
 init_source: samenav       # its format: samenav | duet | scalevln | same
 evaluate: true             # evaluate the best checkpoint on every task and split after training

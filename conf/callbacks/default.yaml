@@ -1,5 +1,6 @@
 # best.ckpt: highest mean normalised val-unseen SPL over tasks (samenav.train.results); last.ckpt: every
-# `every_n_train_steps` steps and at the end, for `ckpt_path=last`.
+# `every_n_train_steps` steps (after the validation on a step that validates), on SIGTERM and at the end, for
+# `ckpt_path=last` (samenav.train.callbacks.LastCheckpoint; docs/runs.md). `best` must stay before `last`.
 best:
   _target_: lightning.pytorch.callbacks.ModelCheckpoint
   dirpath: ${paths.output_dir}/checkpoints
@@ -17,9 +18,13 @@ last:
 routing:
   _target_: samenav.train.callbacks.RoutingStatsLogger
   output_dir: ${paths.output_dir}
-progress:
-  _target_: lightning.pytorch.callbacks.TQDMProgressBar
+progress:   # sized by the budget (max_steps, or max_time with time left); writes progress.json (samenav.report.progress)
+  _target_: samenav.report.progress.BudgetProgressBar
   refresh_rate: 1
+  output_dir: ${paths.output_dir}
+run_config:  # the whole composed config as every logger's hyperparameters (samenav.report.logs)
+  _target_: samenav.report.logs.LogRunConfig
+  output_dir: ${paths.output_dir}
 compute:
   _target_: samenav.train.callbacks.ComputeSettings
   matmul_precision: ${matmul_precision}   # again on every DDP rank (spawned ranks inherit no torch settings)

@@ -1,9 +1,8 @@
-"""Training callbacks beyond Lightning's own (conf/callbacks wires them up).
+"""Training callbacks beyond Lightning's own (conf/callbacks wires them up), and the CSV logger (conf/logger).
 
-``LastCheckpoint`` keeps ``checkpoints/last.ckpt`` current: every ``every_n_train_steps`` steps, after every
-validation (so the best-checkpoint bookkeeping survives a restart) and when training ends (Lightning's
-``ModelCheckpoint`` skips the final step when an earlier ``last`` exists), so ``ckpt_path=last`` loses at most
-``every_n_train_steps`` steps of a killed run and a finished run can be extended exactly.
+``LastCheckpoint`` keeps ``checkpoints/last.ckpt`` current at points a resume continues exactly from, so
+``ckpt_path=last`` loses at most ``every_n_train_steps`` steps (and one validation) of a killed run and a finished
+run can be extended exactly. ``CSVLogger`` appends ``csv/metrics.csv`` across resumes instead of deleting it.
 
 ``RoutingStatsLogger`` sends the MoE routing statistics (expert shares and usage entropy per task and router) to
 the loggers after every validation and keeps ``routing_val.json`` / ``routing_train.json`` in the run folder, the
@@ -12,12 +11,19 @@ input of the paper's routing figures.
 
 from __future__ import annotations
 
+import csv
+import io
+import os
+from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 import lightning as L
-from lightning.pytorch.callbacks import ModelCheckpoint
+from lightning.pytorch.callbacks import Checkpoint, ModelCheckpoint
+from lightning.pytorch.loggers import Logger
+from lightning.pytorch.utilities import rank_zero_only
 
+from samenav.train.checkpoints import write_atomically
 from samenav.train.compute import configure
 from samenav.train.results import atomic_write_json
 from samenav.train.routing_stats import RoutingStats
@@ -33,25 +39,210 @@ class ComputeSettings(L.Callback):
         configure(matmul_precision=self.matmul_precision)
 
 
-class LastCheckpoint(ModelCheckpoint):
-    """``last.ckpt`` only (no top-k), every ``every_n_train_steps`` steps and at the end of training."""
+class LastCheckpoint(Checkpoint):
+    """``checkpoints/last.ckpt``, the point ``ckpt_path=last`` resumes from, written at moments a resume can
+    continue exactly from (through the trainer's :class:`~samenav.train.checkpoints.AtomicCheckpointIO`):
 
-    def __init__(self, dirpath: str | Path, every_n_train_steps: int = 100) -> None:
-        super().__init__(dirpath=dirpath, save_top_k=0, save_last=True, every_n_train_steps=every_n_train_steps,
-                         enable_version_counter=False)  # fmt: skip
+    * every ``every_n_train_steps`` steps, at the end of the step, unless a validation follows it;
+    * after every validation, so the best-checkpoint bookkeeping it changed survives a restart;
+    * on SIGTERM (after the step and its validation end, where Lightning stops a terminated run) and when
+      training ends.
 
-    def on_validation_end(self, trainer: L.Trainer, pl_module: Any) -> None:
-        """Save again after validation: the best-checkpoint state changed, and a resumed run must not lose it."""
+    Lightning resumes a checkpoint written at the end of a step as "this step and its validation are done": a kill
+    during that validation would resume without it (another best checkpoint, other final metrics). So a step
+    that validates is saved once, after its validation. Lightning's ``ModelCheckpoint(save_last=True,
+    every_n_train_steps=N)`` saves at the end of the step and then skips the after-validation save of the same
+    step, and ``OnExceptionCheckpoint`` saves on every exception (a half-done step, a diverged one) and deletes
+    its file when the run ends; neither gives a resumable point, so this callback decides when and calls the
+    trainer's public ``save_checkpoint``. The best checkpoint stays Lightning's ``ModelCheckpoint``.
+    """
+
+    def __init__(self, dirpath: str | Path, every_n_train_steps: int = 100, filename: str = "last") -> None:
+        if int(every_n_train_steps) < 1:
+            raise ValueError(f"callbacks.last.every_n_train_steps must be a positive number of steps, got "
+                             f"{every_n_train_steps}")  # fmt: skip
+        self.dirpath = Path(dirpath)
+        self.every_n_train_steps = int(every_n_train_steps)
+        self.path = self.dirpath / f"{filename}.ckpt"
+        self.saved_step = -1  # global step of the newest last.ckpt (restored with it: no second save on resume)
+
+    def state_dict(self) -> dict[str, Any]:
+        return {"saved_step": self.saved_step}
+
+    def load_state_dict(self, state_dict: dict[str, Any]) -> None:
+        self.saved_step = int(state_dict.get("saved_step", -1))
+
+    @staticmethod
+    def _fitting(trainer: L.Trainer) -> bool:
         from lightning.pytorch.trainer.states import TrainerFn
 
-        if trainer.fast_dev_run or trainer.sanity_checking or trainer.state.fn != TrainerFn.FITTING:
+        return not (trainer.fast_dev_run or trainer.sanity_checking or trainer.state.fn != TrainerFn.FITTING)
+
+    def save(self, trainer: L.Trainer) -> None:
+        """Write ``last.ckpt`` for the trainer's current step (once per step)."""
+        if self.saved_step == trainer.global_step:
             return
-        self._save_last_checkpoint(trainer, self._monitor_candidates(trainer))
+        self.saved_step = trainer.global_step  # before the save: the checkpoint holds this callback's state
+        trainer.save_checkpoint(self.path)
+
+    def on_train_batch_end(self, trainer: L.Trainer, pl_module: Any, outputs: Any, batch: Any,
+                           batch_idx: int) -> None:  # fmt: skip
+        if self._fitting(trainer) and trainer.global_step % self.every_n_train_steps == 0 \
+                and not validates_after_this_batch(trainer):
+            self.save(trainer)
+
+    def on_validation_end(self, trainer: L.Trainer, pl_module: Any) -> None:
+        if self._fitting(trainer):
+            self.save(trainer)
 
     def on_train_end(self, trainer: L.Trainer, pl_module: Any) -> None:
-        if self._should_skip_saving_checkpoint(trainer):
+        if self._fitting(trainer):
+            self.save(trainer)
+
+    def on_exception(self, trainer: L.Trainer, pl_module: Any, exception: BaseException) -> None:
+        """SIGTERM only: Lightning raises it between steps, a point as clean as the end of a step. Any other
+        exception may come mid-step (or from a diverged one): the last periodic checkpoint stays the resume point."""
+        from lightning.pytorch.utilities.exceptions import SIGTERMException
+
+        if isinstance(exception, SIGTERMException) and self._fitting(trainer):
+            self.save(trainer)
+
+
+def validates_after_this_batch(trainer: L.Trainer) -> bool:
+    """Whether Lightning validates after the training batch that just ended (its rule for step-based validation:
+    every ``val_check_interval`` batches, and before a stop such as ``max_time`` running out)."""
+    if not trainer.enable_validation:
+        return False
+    if trainer.should_stop:
+        return True
+    every = trainer.val_check_batch
+    if not isinstance(every, int) or every < 1:
+        return False
+    loop = trainer.fit_loop.epoch_loop
+    index = loop.total_batch_idx if trainer.check_val_every_n_epoch is None else loop.batch_idx
+    return (index + 1) % every == 0
+
+
+def check_checkpoint_order(callbacks: Sequence[Any]) -> None:
+    """``last.ckpt`` must be written after the best checkpoint's bookkeeping of the same validation, or a resumed
+    run would compare against a stale best score."""
+    last = [i for i, c in enumerate(callbacks) if isinstance(c, LastCheckpoint)]
+    best = [i for i, c in enumerate(callbacks) if isinstance(c, ModelCheckpoint)]
+    if last and best and max(best) > min(last):
+        raise ValueError("callbacks: the ModelCheckpoint callbacks must come before LastCheckpoint "
+                         "(callbacks.best before callbacks.last)")  # fmt: skip
+
+
+class CSVLogger(Logger):
+    """``csv/metrics.csv``: one row per logged step, appended across resumes.
+
+    Lightning's ``CSVLogger`` deletes ``metrics.csv`` whenever it starts in a folder that has one, so a resumed run
+    lost its whole curve. This one appends (a resumed run's replayed steps appear again, the later rows are the
+    ones the run continued from), rewrites the file only when a new column appears, and then atomically, and cuts
+    a row torn by a kill before appending after it.
+    """
+
+    def __init__(self, save_dir: str | Path, name: str = "csv", version: str | int | None = "",
+                 flush_logs_every_n_steps: int = 100) -> None:  # fmt: skip
+        super().__init__()
+        self._save_dir = Path(save_dir)
+        self._name = name or ""
+        self._version = "" if version is None else version
+        self._flush_every = max(1, int(flush_logs_every_n_steps))
+        self._rows: list[dict[str, Any]] = []
+        self._hparams: dict[str, Any] = {}
+
+    @property
+    def name(self) -> str:
+        return self._name
+
+    @property
+    def version(self) -> str | int:
+        return self._version
+
+    @property
+    def save_dir(self) -> str:
+        return str(self._save_dir)
+
+    @property
+    def log_dir(self) -> str:
+        return str(self._save_dir / self._name / str(self._version))
+
+    @property
+    def metrics_file(self) -> Path:
+        return Path(self.log_dir) / "metrics.csv"
+
+    @rank_zero_only
+    def log_hyperparams(self, params: Any, *args: Any, **kwargs: Any) -> None:
+        """``hparams.yaml`` beside ``metrics.csv`` (as Lightning's CSVLogger writes it), merged with earlier
+        calls and replaced atomically."""
+        from argparse import Namespace
+
+        from lightning.pytorch.core.saving import save_hparams_to_yaml
+
+        self._hparams.update(vars(params) if isinstance(params, Namespace) else dict(params or {}))
+        path = Path(self.log_dir) / "hparams.yaml"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+        try:
+            save_hparams_to_yaml(tmp, self._hparams)
+            os.replace(tmp, path)
+        finally:
+            tmp.unlink(missing_ok=True)
+
+    @rank_zero_only
+    def log_metrics(self, metrics: Mapping[str, Any], step: int | None = None) -> None:
+        row = {k: v.item() if hasattr(v, "item") else v for k, v in metrics.items()}
+        row["step"] = len(self._rows) if step is None else step
+        self._rows.append(row)
+        if len(self._rows) >= self._flush_every:
+            self.save()
+
+    @rank_zero_only
+    def save(self) -> None:
+        if not self._rows:
             return
-        self._save_last_checkpoint(trainer, self._monitor_candidates(trainer))
+        path = self.metrics_file
+        path.parent.mkdir(parents=True, exist_ok=True)
+        header = _csv_header(path)
+        keys = sorted(set(header or ()).union(*self._rows))
+        if header is not None and set(keys) != set(header):  # a new column: rewrite the whole file, atomically
+            with open(path, newline="") as f:
+                old = list(csv.DictReader(f))
+            write_atomically(path, lambda b: _write_csv(b, keys, [*old, *self._rows]))
+        else:
+            with open(path, "a", newline="") as f:
+                writer = csv.DictWriter(f, fieldnames=header or keys)
+                if header is None:
+                    writer.writeheader()
+                writer.writerows(self._rows)
+                f.flush()
+                os.fsync(f.fileno())
+        self._rows = []
+
+    @rank_zero_only
+    def finalize(self, status: str) -> None:
+        self.save()
+
+
+def _csv_header(path: Path) -> list[str] | None:
+    """The columns of an existing ``metrics.csv`` (None: no file yet); a row torn by a kill is cut off first."""
+    if not path.is_file() or path.stat().st_size == 0:
+        return None
+    with open(path, "rb+") as f:
+        data = f.read()
+        if not data.endswith(b"\n"):
+            f.truncate(data.rfind(b"\n") + 1)
+    with open(path, newline="") as f:
+        return next(csv.reader(f), None)
+
+
+def _write_csv(f: IO[bytes], keys: list[str], rows: list[dict[str, Any]]) -> None:
+    text = io.StringIO(newline="")
+    writer = csv.DictWriter(text, fieldnames=keys)
+    writer.writeheader()
+    writer.writerows(rows)
+    f.write(text.getvalue().encode())
 
 
 class RoutingStatsLogger(L.Callback):
@@ -81,4 +272,5 @@ class RoutingStatsLogger(L.Callback):
             pl_module.routing_train = RoutingStats()
 
 
-__all__ = ["LastCheckpoint", "RoutingStatsLogger"]
+__all__ = ["CSVLogger", "ComputeSettings", "LastCheckpoint", "RoutingStatsLogger", "check_checkpoint_order",
+           "validates_after_this_batch"]

@@ -1,20 +1,30 @@
-"""Finding and vetting checkpoints before anything uses them.
+"""Finding, vetting and writing checkpoints.
 
 A checkpoint from another model configuration would otherwise fail deep inside ``load_state_dict`` (or, worse,
 load partially); here it fails first, with the tensors and config keys that disagree.
+
+Writing: :class:`AtomicCheckpointIO` is the trainer's checkpoint plugin. Lightning's own writes through a temporary
+file in ``$TMPDIR`` and moves it into place, which is a copy when ``$TMPDIR`` is another filesystem: a kill during
+the copy leaves a truncated ``last.ckpt`` and an orphan in ``$TMPDIR``. Here the temporary file lies beside the
+target, is flushed to disk and renamed over it (one atomic step on POSIX filesystems), so a checkpoint under its
+final name is always whole; :func:`remove_orphans` clears what a kill during a write left behind.
 """
 
 from __future__ import annotations
 
+import contextlib
 import logging
+import os
 import pickle
-from collections.abc import Mapping
+import tempfile
+from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 import torch
+from lightning.pytorch.plugins.io import TorchCheckpointIO
 
-from samenav.train.errors import CheckpointMismatchError, CheckpointNotFoundError
+from samenav.train.errors import CheckpointMismatchError, CheckpointNotFoundError, CheckpointWriteError, DivergenceError
 
 log = logging.getLogger(__name__)
 
@@ -22,12 +32,23 @@ LAST = "last"
 CKPT_DIR = "checkpoints"
 
 
-def resolve_ckpt_path(ckpt_path: str | Path | None, output_dir: str | Path) -> Path | None:
+TMP_SUFFIX = ".tmp"
+
+
+def resolve_ckpt_path(ckpt_path: str | Path | None, output_dir: str | Path, run_dir_given: bool = True) -> Path | None:
     """``None`` -> no resume; ``"last"`` -> this run folder's ``checkpoints/last.ckpt`` (None if there is none yet:
-    a fresh start, so one command both starts and resumes a run); else the file, which must exist."""
+    a fresh start, so one command both starts and resumes a run); else the file, which must exist.
+
+    ``run_dir_given``: whether the user named the run folder (``hydra.run.dir``). ``last`` in a folder Hydra just
+    made up (a new time stamp) can only be a forgotten ``hydra.run.dir``: an error, not a fresh run elsewhere."""
     if ckpt_path is None or str(ckpt_path) == "":
         return None
     if str(ckpt_path) == LAST:
+        from samenav.train.errors import RunFolderError
+
+        if not run_dir_given:
+            raise RunFolderError("ckpt_path=last resumes the run folder named by hydra.run.dir=<run folder> "
+                                 f"(hydra.sweep.dir under -m); none was given, so {output_dir} is a new folder")
         path = Path(output_dir) / CKPT_DIR / "last.ckpt"
         if not path.is_file():
             log.warning("ckpt_path=last: no %s yet, starting from scratch", path)
@@ -95,4 +116,93 @@ def policy_state(state: Mapping[str, torch.Tensor]) -> dict[str, torch.Tensor]:
     return {k[len("policy."):]: v for k, v in state.items() if k.startswith("policy.")}
 
 
-__all__ = ["LAST", "check_compatible", "load_checkpoint_file", "policy_state", "resolve_ckpt_path"]
+# -- writing ------------------------------------------------------------------------------------------------------
+def _fsync_dir(folder: Path) -> None:
+    """Make a rename in ``folder`` durable (a crash right after ``os.replace`` could otherwise undo it)."""
+    with contextlib.suppress(OSError):  # some filesystems cannot open or fsync a directory; the rename still holds
+        fd = os.open(folder, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+
+
+@contextlib.contextmanager
+def _temporary_beside(path: Path) -> Iterator[tuple[IO[bytes], Path]]:
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=TMP_SUFFIX, dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            yield f, Path(tmp)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def write_atomically(path: str | Path, write: Callable[[IO[bytes]], None]) -> Path:
+    """``write(f)`` into a temporary file beside ``path``, fsync, rename over ``path``: readers and a later resume
+    see the old file or the new one, never part of one. Raises ``OSError`` (the target is left as it was)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with _temporary_beside(path) as (f, tmp):
+        write(f)
+        f.flush()
+        os.fsync(f.fileno())
+        f.close()
+        os.replace(tmp, path)
+    _fsync_dir(path.parent)
+    return path
+
+
+def non_finite_tensors(state: Mapping[str, Any]) -> list[str]:
+    """Names of the floating-point tensors in ``state`` that hold a NaN or an infinity."""
+    return [k for k, v in state.items()
+            if isinstance(v, torch.Tensor) and v.is_floating_point() and not bool(torch.isfinite(v).all())]  # fmt: skip
+
+
+class AtomicCheckpointIO(TorchCheckpointIO):
+    """The trainer's checkpoint writer: :func:`write_atomically` in the checkpoint's own folder; a failed write
+    stops the run (``CheckpointWriteError``) instead of being logged and forgotten, and weights that hold NaN /
+    inf are never written over a good checkpoint (``DivergenceError``)."""
+
+    def save_checkpoint(self, checkpoint: dict[str, Any], path: Any, storage_options: Any | None = None) -> None:
+        if storage_options is not None:
+            raise TypeError(f"{type(self).__name__}.save_checkpoint takes no storage_options, got {storage_options}")
+        path = Path(path)
+        bad = non_finite_tensors(checkpoint.get("state_dict") or {})
+        if bad:
+            raise DivergenceError(f"weights ({', '.join(bad[:4])}{' ...' if len(bad) > 4 else ''})",
+                                  int(checkpoint.get("global_step", -1)), None,
+                                  detail=f"in the checkpoint for {path}, which was not written")  # fmt: skip
+        try:
+            write_atomically(path, lambda f: torch.save(checkpoint, f))
+        except OSError as err:
+            raise CheckpointWriteError(f"cannot write checkpoint {path}: {err.strerror or err}") from None
+
+
+def remove_orphans(*folders: Path) -> list[Path]:
+    """Delete the temporary files (``.NAME.*.tmp``) a killed write left in ``folders``; returns what was removed.
+    Only call this while holding the run folder's lock: another run's write in progress looks the same."""
+    removed = []
+    for folder in folders:
+        if folder.is_dir():
+            for tmp in folder.glob(f".*{TMP_SUFFIX}"):
+                if tmp.is_file():
+                    tmp.unlink(missing_ok=True)
+                    removed.append(tmp)
+    if removed:
+        log.info("removed %d temporary file(s) of an interrupted write: %s", len(removed),
+                 ", ".join(p.name for p in removed))  # fmt: skip
+    return removed
+
+
+__all__ = [
+    "LAST",
+    "AtomicCheckpointIO",
+    "check_compatible",
+    "load_checkpoint_file",
+    "non_finite_tensors",
+    "policy_state",
+    "remove_orphans",
+    "resolve_ckpt_path",
+    "write_atomically",
+]
