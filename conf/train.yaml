@@ -22,7 +22,7 @@ matmul_precision: highest   # fp32 matmuls in fp32; medium = bf16 products, fp32
 ckpt_path: null            # a .ckpt to resume from, or `last` (this run dir's checkpoints/last.ckpt)
 overwrite: false           # true: a fresh run may replace the finished run in its folder (docs/runs.md)
 init_from: null            # weights to initialise the policy from (no optimizer state)
-init_source: samenav       # its format: samenav | duet | scalevln | same
+init_source: auto          # its format: auto (read from the file) | samenav (policy file or .ckpt) | duet | scalevln | same
 evaluate: true             # evaluate the best checkpoint on every task and split after training
 eval_splits: [val_seen, val_unseen, test]
 eval_batch_size: ${data.val_batch_size}

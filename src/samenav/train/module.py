@@ -159,6 +159,23 @@ def build_policy(model: Mapping[str, Any], moe: Mapping[str, Any] | None) -> tor
     return instantiate(dict(model), moe=None if moe is None else dict(moe), _convert_="all")
 
 
+def init_policy(policy: torch.nn.Module, path: str, source: str) -> Any:
+    """Load ``init_from`` into ``policy``; a missing, unreadable or unfitting file is one clear error (exit 2)."""
+    from samenav.models.weights import CheckpointShapeError, load_checkpoint
+    from samenav.train.errors import CheckpointMismatchError, CheckpointNotFoundError
+
+    try:
+        report = load_checkpoint(policy, path, source=source)
+    except FileNotFoundError as err:
+        raise CheckpointNotFoundError(f"init_from={path}: {err}") from None
+    except CheckpointShapeError as err:
+        raise CheckpointMismatchError(f"init_from={path}: {err}") from None
+    except ValueError as err:
+        raise CheckpointMismatchError(f"init_from={path} (init_source={source}): {err}") from None
+    log.info("initialised from %s: %s", path, report.summary())
+    return report
+
+
 class NavLightningModule(L.LightningModule):
     """SAME policy + training algorithm.
 
@@ -170,8 +187,10 @@ class NavLightningModule(L.LightningModule):
             :func:`time_lr_factor` with ``clock: time``).
         tasks: per-task settings (``conf/task``): ``max_steps_train``, ``max_steps_eval``.
         seed: the run's seed (per-step reseeding).
-        init_from: optional checkpoint to initialise the policy from (DUET / ScaleVLN / SAME / samenav).
-        init_source: its format (``duet``, ``scalevln``, ``same``, ``samenav``).
+        init_from: optional checkpoint to initialise the policy from: a samenav policy file (``samenav.convert``), a
+            samenav training ``.ckpt``, or a DUET / ScaleVLN / SAME checkpoint.
+        init_source: its format: ``auto`` (read from the file), ``samenav`` (either samenav kind), ``duet``,
+            ``scalevln``, ``same``; a named format must agree with the file.
     """
 
     def __init__(
@@ -183,7 +202,7 @@ class NavLightningModule(L.LightningModule):
         tasks: Mapping[str, Mapping[str, Any]],
         seed: int = 0,
         init_from: str | None = None,
-        init_source: str = "duet",
+        init_source: str = "auto",
     ) -> None:
         super().__init__()
         model, moe, algo, optim, tasks = map(_plain, (model, moe, algo, optim, tasks))
@@ -191,11 +210,9 @@ class NavLightningModule(L.LightningModule):
             {"model": model, "moe": moe, "algo": algo, "optim": optim, "tasks": tasks, "seed": int(seed)}
         )
         self.policy = build_policy(model, moe)
+        self.init_report = None  # what init_from loaded (LoadReport), for the log and the tests
         if init_from:
-            from samenav.models.weights import load_checkpoint
-
-            report = load_checkpoint(self.policy, init_from, source=init_source)
-            log.info("initialised from %s: %s", init_from, report.summary() if hasattr(report, "summary") else report)
+            self.init_report = init_policy(self.policy, str(init_from), init_source)
         self.algo = {"teacher_weight": 0.2, "sample_weight": 1.0, "obj_weight": 1.0, **algo}
         if self.algo["teacher_weight"] <= 0 and self.algo["sample_weight"] <= 0:
             raise ValueError("algo: teacher_weight and sample_weight cannot both be 0")
