@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 from samenav.data.layout import DataLayout
+from samenav.metrics.evaluate import SubmissionError
 from samenav.score import main
 from samenav.sim.graph import connectivity_records
 
@@ -127,6 +128,40 @@ def test_r2r_accepts_duets_per_step_segments(root, capsys):
     assert (scores["sr"], scores["spl"], scores["tl"], scores["missing"]) == (100.0, 100.0, 10.0, 0)
 
 
+def test_rxr_accepts_hamt_duet_keys_and_says_which(root, capsys):
+    # the episode is instruction 100 of path 5: VLN-HAMT / DUET result files key it "5_100", RxR's own files "100"
+    preds = [{"instr_id": "5_100", "trajectory": traj("ABCDED")}]
+    path = put(root.parent / "hamt_preds.json", preds)
+    args = ["--data-dir", str(root), "--task", "rxr_en", "--split", "val_unseen", "--preds", str(path)]
+    assert main(args) == 0
+    out, err = capsys.readouterr()
+    assert json.loads(out)["missing"] == 0 and json.loads(out)["sr"] == 100.0
+    assert "keyed by {path_id}_{instruction_id}, as VLN-HAMT / DUET result files" in err
+    put(path, [{"instr_id": "100", "trajectory": traj("ABCDED")}])
+    assert main(args) == 0
+    assert "keyed by samenav's instr_id" in capsys.readouterr().err
+
+
+def test_rxr_key_forms_ambiguous_or_mixed():
+    from samenav.data.episode import Episode
+    from samenav.metrics.evaluate import match_rxr_ids
+
+    def rxr(instr_id: str, path_id: str, rxr_id: str | None) -> Episode:
+        return Episode(task="rxr_en", instr_id=instr_id, scan="house", start_vp="A", heading=0.0, instruction="go",
+                       instr_encoding=(101, 102), path=("A", "B"), goal_vps=("B",), path_id=path_id,
+                       extra={"instruction_id": rxr_id})  # fmt: skip
+
+    # SAME-keyed episodes "{path_id}_{k}" beside RxR ids: "5_7" is episode 5_7 natively, and path 5 / instruction 7
+    episodes = [rxr("5_7", "5", "3"), rxr("5_3", "5", "7")]
+    with pytest.raises(SubmissionError, match=r"'5_7' is ambiguous: as samenav's instr_id it is episode '5_7', as "
+                                              r"\{path_id\}_\{instruction_id\}.* episode '5_3'"):
+        match_rxr_ids([{"instr_id": "5_7"}, {"instr_id": "5_3"}], episodes)
+    with pytest.raises(SubmissionError, match="mix forms"):
+        match_rxr_ids([{"instr_id": "5_3"}, {"instr_id": "9"}], [rxr("5_7", "5", "3"), rxr("9", "8", "9")])
+    renamed, form = match_rxr_ids([{"instr_id": "8_9", "trajectory": []}], [rxr("9", "8", "9")])
+    assert form == "path_id_instruction_id" and renamed == [{"instr_id": "9", "trajectory": []}]
+
+
 def test_rxr_spl_switch(root, capsys):
     # reference A B F B C D (PL 18, d(A, D) 10), the agent walks A B C D E D (TL 18) and ends at D
     preds = [{"instr_id": "100", "trajectory": traj("ABCDED")}]
@@ -140,7 +175,12 @@ def test_reverie_with_bboxes(root, capsys):
         {"instr_id": "5_7_0", "trajectory": traj("ABCD"), "predObjId": 7},
         {"instr_id": "5_7_1", "trajectory": traj("ABF"), "predObjId": "7"},
     ]
-    expected = {"tl": 8.5, "sr": 50.0, "osr": 50.0, "spl": 35.0, "rgs": 100.0, "rgspl": 85.0, "num_episodes": 2}
+    # NE / nDTW / SDTW / CLS against the reference (tests/metrics/test_evaluate.py works the same two cases out)
+    cov = (2 + math.exp(-4 / 3)) / 3
+    cls_1 = cov * (7 * cov) / (7 * cov + abs(7 * cov - 7))
+    expected = {"tl": 8.5, "ne": 5.5, "sr": 50.0, "osr": 50.0, "spl": 35.0,
+                "ndtw": 100 * (math.exp(-1 / 3) + math.exp(-8 / 9)) / 2, "sdtw": 100 * math.exp(-1 / 3) / 2,
+                "cls": 100 * (7 / 10 + cls_1) / 2, "rgs": 100.0, "rgspl": 85.0, "num_episodes": 2}  # fmt: skip
     assert score(root, "reverie", preds, capsys) == approx({**expected, "missing": 0})
     # --bboxes overrides the layout's file: now only D sees the object, C does not
     other = put(root.parent / "other_bboxes.json", {"house_D": {"7": {"name": "lamp", "visible_pos": [1]}}})
@@ -163,9 +203,10 @@ def test_soon_detection(root, capsys):
 
 def test_cvdn_goal_progress(root, capsys):
     preds = [{"instr_id": "0", "trajectory": traj("ABC")}, {"instr_id": "1", "trajectory": traj("ABF")}]
-    # d(A, nearest end pano) = 10: progress 10 - 3 and 10 - 11; neither stops at an end pano
+    # d(A, nearest end pano) = 10: progress 10 - 3 and 10 - 11; neither stops at an end pano; NE to the planner
+    # path's end D: 3 and 11
     assert score(root, "cvdn", preds, capsys) == approx({
-        "tl": 7.0, "sr": 0.0, "osr": 0.0, "spl": 0.0, "gp": 3.0, "num_episodes": 2, "missing": 0,
+        "tl": 7.0, "ne": 7.0, "sr": 0.0, "osr": 0.0, "spl": 0.0, "gp": 3.0, "num_episodes": 2, "missing": 0,
     })  # fmt: skip
 
 

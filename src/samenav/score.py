@@ -13,9 +13,9 @@ import json
 import sys
 from pathlib import Path
 
-from samenav.data.layout import DataLayout
+from samenav.data.layout import DataLayout, available_layouts
 from samenav.data.readers import read_episodes
-from samenav.metrics.evaluate import METRIC_KEYS, SubmissionError, evaluate
+from samenav.metrics.evaluate import METRIC_KEYS, RXR_KEY_FORMS, SubmissionError, evaluate, match_rxr_ids
 from samenav.sim.graph import Connectivity
 
 USER_ERRORS = (ValueError, KeyError, OSError)
@@ -31,6 +31,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--task", required=True, choices=[*METRIC_KEYS, "r2r_ce"])
     parser.add_argument("--split", required=True, help="e.g. val_seen, val_unseen (the annotation file's split)")
     parser.add_argument("--preds", required=True, type=Path, help="submission JSON: [{instr_id, trajectory}, ...]")
+    parser.add_argument("--layout", default="samenav", choices=available_layouts(),
+                        help="file names of the data root: samenav (default), duet, scalevln, same (docs/data.md)")
     parser.add_argument("--annotations", type=Path, help="annotation file (ObjectNav: folder) instead of the layout's")
     parser.add_argument("--connectivity", type=Path, help="connectivity folder instead of the layout's")
     parser.add_argument("--bboxes", type=Path, help="REVERIE BBoxes.json instead of the layout's")
@@ -62,12 +64,15 @@ def load_predictions(path: Path) -> list:
 def score(args: argparse.Namespace) -> dict[str, float]:
     if args.bboxes is not None and args.task != "reverie":
         raise ValueError("--bboxes only applies to --task reverie")
-    layout = DataLayout(args.data_dir)
+    layout = DataLayout.preset(args.layout, args.data_dir)
     graphs = Connectivity.load(args.connectivity or layout.connectivity)
     annotations = args.annotations or layout.annotations(args.task, args.split)
     episodes = read_episodes(args.task, args.split, layout, annotations=annotations, bboxes=args.bboxes, graphs=graphs)
     preds = load_predictions(args.preds)
     try:
+        if args.task == "rxr_en":
+            preds, form = match_rxr_ids(preds, episodes)
+            print(f"rxr_en: predictions keyed by {RXR_KEY_FORMS[form]}", file=sys.stderr)
         if args.task == "r2r_ce":  # low-level paths in the continuous world (a generated data root)
             from samenav.sim.continuous import ContinuousWorld, evaluate_continuous
 

@@ -86,8 +86,17 @@ def test_reverie_success_is_seeing_the_object_and_rgs_the_object_match(graphs):
         pred("5_7_1", "ABF", predObjId="7"),  # wrong place, right id: RGS is not conditioned on success
         pred("5_7_2", "ABCDE", predObjId="8"),  # passes C and D, stops at E, wrong object: OSR only
     ]  # 5_7_3 missing
+    # NE / nDTW / SDTW / CLS as the SAME release scores REVERIE: against the reference A B C (|R| 3, PL 7), NE to C.
+    # 5_7_0: NE d(D,C) 3, DTW 3 -> e^(-3/9), success -> SDTW the same; coverage 1, PL(P) 10 -> CLS 7/10
+    # 5_7_1: NE d(F,C) 8, DTW 8 (F against C); coverage (1 + 1 + e^(-4/3)) / 3 (C is 4 m from B), PL(P) 7
+    # 5_7_2: NE d(E,C) 7, DTW 3 + 7, no success (E sees nothing) -> SDTW 0; coverage 1, PL(P) 14 -> CLS 7/14
+    # 5_7_3: missing, NE d(A,C) 7, every rate 0
+    cov = (2 + E(-4 / 3)) / 3
+    cls_1 = cov * (7 * cov) / (7 * cov + abs(7 * cov - 7))
     assert evaluate("reverie", episodes, preds, graphs) == approx({
-        "tl": (10 + 7 + 14 + 0) / 4, "sr": 25.0, "osr": 50.0, "spl": 100 * (7 / 10) / 4,
+        "tl": (10 + 7 + 14 + 0) / 4, "ne": (3 + 8 + 7 + 7) / 4, "sr": 25.0, "osr": 50.0, "spl": 100 * (7 / 10) / 4,
+        "ndtw": 100 * (E(-3 / 9) + E(-8 / 9) + E(-10 / 9)) / 4, "sdtw": 100 * E(-3 / 9) / 4,
+        "cls": 100 * (7 / 10 + cls_1 + 7 / 14) / 4,
         "rgs": 50.0, "rgspl": 100 * (7 / 10 + 7 / 7) / 4, "num_episodes": 4, "missing": 1,
     })  # fmt: skip
 
@@ -147,11 +156,18 @@ def test_cvdn_success_is_arrival_and_gp_is_progress_in_metres(graphs):
     episodes = [ep("cvdn", str(k), "ABCD", goals="DE") for k in range(3)]
     preds = [pred("0", "ABCD"), pred("1", "ABC"), pred("2", "ABF")]
     # 0: arrives: SR, SPL 10/10, GP 10.  1: 3 m from D but not at an end pano: no success, GP 10 - 3.
-    # 2: walks away: GP 10 - 11 = -1
+    # 2: walks away: GP 10 - 11 = -1.  NE (SAME's CVDN evaluation) is the distance to the reference path's end D:
+    # 0, 3, d(F, D) 11
     assert evaluate("cvdn", episodes, preds, graphs) == approx({
-        "tl": (10 + 7 + 7) / 3, "sr": 100 / 3, "osr": 100 / 3, "spl": 100 / 3, "gp": (10 + 7 - 1) / 3,
-        "num_episodes": 3, "missing": 0,
+        "tl": (10 + 7 + 7) / 3, "ne": (0 + 3 + 11) / 3, "sr": 100 / 3, "osr": 100 / 3, "spl": 100 / 3,
+        "gp": (10 + 7 - 1) / 3, "num_episodes": 3, "missing": 0,
     })  # fmt: skip
+
+
+def test_cvdn_ne_is_to_the_reference_end_not_the_nearest_end_pano(graphs):
+    # the trusted path ends at E; stopping at D (also an end pano) succeeds, yet NE is d(D, E) = 4, as SAME scores it
+    scores = evaluate("cvdn", [ep("cvdn", "0", "ABCDE", goals="DE")], [pred("0", "ABCD")], graphs)
+    assert scores["sr"] == 100.0 and scores["ne"] == pytest.approx(4.0) and scores["gp"] == pytest.approx(10.0)
 
 
 # --- ObjectNav -------------------------------------------------------------------------------------------------

@@ -3,10 +3,13 @@
 Per task (keys of the returned dict; rates in percent, lengths and errors in metres):
 
 - ``r2r``, ``rxr_en``: tl, ne, sr, osr, spl, ndtw, sdtw, cls (goal = reference end).
-- ``reverie``: tl, sr, osr, spl, rgs, rgspl (goal = any viewpoint that sees the object; RGS = object id match).
+- ``reverie``: tl, ne, sr, osr, spl, ndtw, sdtw, cls, rgs, rgspl (goal = any viewpoint that sees the object; RGS =
+  object id match). NE, nDTW, SDTW and CLS as the SAME release computes them: against the reference path, NE to its
+  end (not to the nearest goal), SDTW = SR (goal reached) x nDTW.
 - ``soon``: tl, ne, sr, osr, spl, gp, det_sr, det_spl (goal = the bbox viewpoint the agent ends at, else the
   reference end; the oracle position is the one nearest the reference end, as in the original evaluation).
-- ``cvdn``: tl, sr, osr, spl, gp (goal = ``end_panos``; NDH's success is stopping at one of them).
+- ``cvdn``: tl, ne, sr, osr, spl, gp (goal = ``end_panos``; NDH's success is stopping at one of them). NE as the SAME
+  release computes it: the distance to the end of the reference ("trusted") path.
 - ``objnav``: tl, ne, sr, osr, spl, ndtw, sdtw, cls (goal = nearest goal viewpoint; nDTW/CLS against the demo path).
 
 plus ``num_episodes`` and ``missing``. SPL's L is the reference path length for r2r / rxr_en / reverie / objnav
@@ -39,6 +42,7 @@ __all__ = [
     "SubmissionError",
     "aggregate",
     "evaluate",
+    "match_rxr_ids",
     "parse_predictions",
     "score_episode",
     "score_predictions",
@@ -49,9 +53,9 @@ SplLength = Literal["reference", "shortest"]
 METRIC_KEYS: Mapping[str, tuple[str, ...]] = {
     "r2r": ("tl", "ne", "sr", "osr", "spl", "ndtw", "sdtw", "cls"),
     "rxr_en": ("tl", "ne", "sr", "osr", "spl", "ndtw", "sdtw", "cls"),
-    "reverie": ("tl", "sr", "osr", "spl", "rgs", "rgspl"),
+    "reverie": ("tl", "ne", "sr", "osr", "spl", "ndtw", "sdtw", "cls", "rgs", "rgspl"),
     "soon": ("tl", "ne", "sr", "osr", "spl", "gp", "det_sr", "det_spl"),
-    "cvdn": ("tl", "sr", "osr", "spl", "gp"),
+    "cvdn": ("tl", "ne", "sr", "osr", "spl", "gp"),
     "objnav": ("tl", "ne", "sr", "osr", "spl", "ndtw", "sdtw", "cls"),
 }
 RATE_KEYS = frozenset({"sr", "osr", "spl", "ndtw", "sdtw", "cls", "rgs", "rgspl", "det_sr", "det_spl"})
@@ -137,6 +141,66 @@ def parse_predictions(predictions: Iterable[Any], episodes: Sequence[Episode]) -
     return out
 
 
+# RxR submissions are keyed three ways: samenav's instr_id, RxR's own ``instruction_id`` and VLN-HAMT / DUET's
+# ``{path_id}_{instruction_id}`` (the SAME release writes ``{path_id}_{k}``, which is samenav's instr_id for its files).
+RXR_KEY_FORMS: Mapping[str, str] = {
+    "instr_id": "samenav's instr_id",
+    "instruction_id": "RxR's instruction_id",
+    "path_id_instruction_id": "{path_id}_{instruction_id}, as VLN-HAMT / DUET result files",
+}  # fmt: skip
+
+
+def _rxr_keys(ep: Episode) -> dict[str, str | None]:
+    rxr_id = (ep.extra or {}).get("instruction_id")
+    return {
+        "instr_id": ep.instr_id,
+        "instruction_id": None if rxr_id is None else str(rxr_id),
+        "path_id_instruction_id": None if rxr_id is None or ep.path_id in ("", None) else f"{ep.path_id}_{rxr_id}",
+    }
+
+
+def match_rxr_ids(predictions: Sequence[Any], episodes: Sequence[Episode]) -> tuple[list[Any], str]:
+    """RxR predictions re-keyed to the episodes' ``instr_id``, and the key form they used (a ``RXR_KEY_FORMS`` key).
+
+    A form is used when it resolves every prediction's key to exactly one episode. Keys that two forms resolve to
+    different episodes, or a file that mixes forms, are a ``SubmissionError``; keys no form knows are left for
+    ``parse_predictions`` to report.
+    """
+    tables: dict[str, dict[str, str | None]] = {form: {} for form in RXR_KEY_FORMS}
+    for ep in episodes:
+        for form, key in _rxr_keys(ep).items():
+            if key is not None:
+                table = tables[form]
+                table[key] = ep.instr_id if table.get(key, ep.instr_id) == ep.instr_id else None  # None: ambiguous
+    keys = [str(p["instr_id"]) for p in predictions if isinstance(p, Mapping) and "instr_id" in p]
+    fits = [f for f, table in tables.items() if keys and all(table.get(k) is not None for k in keys)]
+    if not fits:
+        known = [k for k in keys if any(t.get(k) is not None for t in tables.values())]
+        forms = {f for k in known for f, t in tables.items() if t.get(k) is not None}
+        if len(known) == len(keys) and len(forms) > 1:
+            raise SubmissionError("RxR prediction keys mix forms (" + "; ".join(RXR_KEY_FORMS[f] for f in sorted(forms))
+                                  + "); key every prediction one way")  # fmt: skip
+        for k in keys:
+            hits = [f for f, t in tables.items() if k in t and t[k] is None]
+            if hits:
+                raise SubmissionError(f"RxR prediction key {k!r} is ambiguous: as {RXR_KEY_FORMS[hits[0]]} it names "
+                                      "more than one episode")  # fmt: skip
+        return list(predictions), "instr_id"
+    form = fits[0]
+    for other in fits[1:]:
+        clash = next((k for k in keys if tables[other][k] != tables[form][k]), None)
+        if clash is not None:
+            raise SubmissionError(
+                f"RxR prediction key {clash!r} is ambiguous: as {RXR_KEY_FORMS[form]} it is episode "
+                f"{tables[form][clash]!r}, as {RXR_KEY_FORMS[other]} episode {tables[other][clash]!r}; key the file "
+                "by one unambiguous form"
+            )
+    table = tables[form]
+    out = [{**p, "instr_id": table[str(p["instr_id"])]} if isinstance(p, Mapping) and "instr_id" in p else p
+           for p in predictions]  # fmt: skip
+    return out, form
+
+
 # --- per-episode scores -------------------------------------------------------------------------------------------
 
 
@@ -210,11 +274,16 @@ def score_episode(
         length = _length(graph, ep, goals, mode)
         sr = nav.goal_reached(path, goals)
         rgs = pred_obj_id is not None and ep.obj_id is not None and pred_obj_id == str(ep.obj_id)
+        ref = _reference(ep)
         return {
             "tl": tl,
+            "ne": nav.distance_to_goal(graph, path[-1], ref[-1]),
             "sr": float(sr),
             "osr": float(nav.goal_visited(path, goals)),
             "spl": nav.spl(sr, tl, length),
+            "ndtw": nav.ndtw(graph, path, ref),
+            "sdtw": nav.sdtw(graph, path, ref, succeeded=sr),
+            "cls": nav.cls(graph, path, ref),
             "rgs": float(rgs),
             "rgspl": nav.spl(rgs, tl, length),
         }
@@ -223,6 +292,7 @@ def score_episode(
         sr = nav.goal_reached(path, goals)
         return {
             "tl": tl,
+            "ne": nav.distance_to_goal(graph, path[-1], _reference(ep)[-1]),
             "sr": float(sr),
             "osr": float(nav.goal_visited(path, goals)),
             "spl": nav.spl(sr, tl, _length(graph, ep, goals, mode)),
