@@ -122,3 +122,11 @@ def test_every_documented_command_exists(md: Path) -> None:
     named = set(re.findall(r"python -m (samenav[\w.]*)", md.read_text(encoding="utf-8")))
     named.discard("samenav")  # the listing itself
     assert named <= known, f"{md.relative_to(ROOT)} names commands that do not exist: {sorted(named - known)}"
+
+
+@pytest.mark.parametrize("md", DOCS, ids=[str(d.relative_to(ROOT)) for d in DOCS])
+def test_every_repository_path_the_docs_name_exists(md: Path) -> None:
+    """Paths in code spans (`conf/...`, `experiments/acceptance/...`) that a reader would open; patterns skipped."""
+    named = re.findall(r"`((?:conf|docs|experiments|benchmarks|src|tests)/[^`\s]*)`", md.read_text(encoding="utf-8"))
+    missing = [p for p in named if not re.search(r"[{}<>*|]|\.\.\.", p) and not (ROOT / p).exists()]
+    assert not missing, f"{md.relative_to(ROOT)} names paths that do not exist: {missing}"

@@ -1,5 +1,5 @@
 # @package _global_
-# A CPU-sized run (2 cores, ~30 min of training on this project's faster machines): the small world (40 training
+# A CPU-sized run (2 cores, about 30 min of training; the runs behind it: docs/results.md): the small world (40 training
 # houses + 60 ScaleVLN houses), the tiny model trained from scratch for a fixed 1800 steps at a learning rate fit for
 # it (after a short warmup it holds, then decays over the last 30% of the steps), both cores as two data-parallel
 # ranks of 16 episodes. A fixed step budget makes the run a function of (code, config, seed): a slower machine takes
@@ -22,7 +22,7 @@ data:
   val_max_episodes: 48
   val_splits: [val_unseen]   # the selection score reads val_unseen only; the final evaluation covers every split
 trainer:
-  max_steps: 1800           # what 28 minutes reached on the faster machines (1759 steps); the final evaluation follows
+  max_steps: 1800           # the training budget, about 28 minutes on 2 cores; the final evaluation follows
   max_time: null            # a step budget (see quick_time.yaml for the wall-clock one)
   val_check_interval: 250
   log_every_n_steps: 10
@@ -30,7 +30,7 @@ callbacks:
   last:
     every_n_train_steps: 50
 optim:
-  lr: 2.0e-3                 # 1e-3: mean normalised SPL 22.3 at 28 min; 2e-3 after 30 warmup steps: 31.9
+  lr: 2.0e-3                 # the tiny model from scratch: a high rate after 30 warmup steps
   schedule:
     warmup_steps: 30
     name: linear             # hold 2e-3 for the first 70% of the steps, then decay to 1e-4 as they end
