@@ -1,5 +1,6 @@
-"""``python -m samenav.world preset=tiny|small|paper out=DIR seed=N [world.KEY=VALUE ...]`` — generate a procedural
-world in the DUET data formats (Hydra, conf/world.yaml).
+"""``python -m samenav.world preset=tiny|small|paper out=DIR seed=N [layout=NAME] [world.KEY=VALUE ...]`` — generate a
+procedural world in the DUET data formats (Hydra, conf/world.yaml), its files named as ``conf/data/layout/NAME.yaml``
+says (samenav's own by default; duet, scalevln, same: the releases' names).
 
 ``world.KEY=VALUE`` overrides one field of the preset (``world.houses.train=8``, ``world.camera.feature_dim=768``).
 Options are checked before Hydra runs so that a typo fails with the list of valid ones.
@@ -11,7 +12,7 @@ import logging
 import sys
 from collections.abc import Sequence
 
-TOP_LEVEL = ("preset", "out", "seed")
+TOP_LEVEL = ("preset", "out", "seed", "layout")
 
 
 def check_overrides(args: Sequence[str]) -> list[str]:
@@ -30,6 +31,10 @@ def check_overrides(args: Sequence[str]) -> list[str]:
         elif bare in TOP_LEVEL:
             if bare == "preset" and value not in available_presets():
                 raise ValueError(f"unknown world preset {value!r}; valid presets: {', '.join(available_presets())}")
+            from samenav.data.layout import available_layouts
+
+            if bare == "layout" and value not in available_layouts():
+                raise ValueError(f"unknown data layout {value!r}; valid layouts: {', '.join(available_layouts())}")
             out.append(f"{bare}={value}")
         elif bare.startswith("world."):
             validate_key(bare[len("world.") :])
@@ -50,8 +55,8 @@ def _run() -> None:
     @hydra.main(version_base="1.3", config_path=str(conf_dir()), config_name="world")
     def main(cfg: DictConfig) -> None:
         overrides = _flatten(OmegaConf.to_container(cfg.world, resolve=True) or {})
-        root = generate(str(cfg.preset), cfg.out, seed=int(cfg.seed), overrides=overrides)
-        print(f"world {cfg.preset} (seed {cfg.seed}) written to {root}")
+        root = generate(str(cfg.preset), cfg.out, seed=int(cfg.seed), overrides=overrides, layout=str(cfg.layout))
+        print(f"world {cfg.preset} (seed {cfg.seed}, layout {cfg.layout}) written to {root}")
 
     main()
 
