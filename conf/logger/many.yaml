@@ -1,4 +1,4 @@
-# CSV + wandb + TensorBoard.
+# CSV + wandb + TensorBoard (TensorBoard is optional: pip install -e ".[tensorboard]").
 defaults:
   - csv
   - wandb

@@ -1,4 +1,5 @@
-# TensorBoard (needs the tensorboard package) + CSV.
+# TensorBoard + CSV. TensorBoard is optional: pip install -e ".[tensorboard]" (without it this logger is a config
+# error that says so, before training starts).
 defaults:
   - csv
 tensorboard:

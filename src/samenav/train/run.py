@@ -76,6 +76,9 @@ def instantiate_checked(node: Any, key: str, **kwargs: Any) -> Any:
         cause = err.__cause__
         if isinstance(cause, SamenavRunError):
             raise cause from None
+        if isinstance(cause, ImportError):  # an optional package (pyproject.toml's extras), not a broken install
+            raise ConfigError(f"{key}: {cause} -- it is optional: logger=tensorboard|many need "
+                              f"pip install -e \".[tensorboard]\"") from None
         raise ConfigError(f"{key}: {cause if cause is not None else err}") from None
 
 
@@ -142,7 +145,7 @@ def write_running(path: Path, run: Mapping[str, Any]) -> None:
 
 def resolved_config(cfg: DictConfig) -> dict[str, Any]:
     """The run's config as plain data, without Hydra's own node (which holds unresolvable sweep keys)."""
-    return {str(k): OmegaConf.to_container(v, resolve=True) if OmegaConf.is_config(v) else v
+    return {str(k): OmegaConf.to_container(v, resolve=True) if OmegaConf.is_config(v) else cfg[k]  # resolved too
             for k, v in cfg.items_ex(resolve=False) if k != "hydra"}  # fmt: skip
 
 
