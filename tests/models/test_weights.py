@@ -283,3 +283,108 @@ def test_convert_command_at_paper_size(tmp_path: Path) -> None:
     assert result.returncode == 0, result.stderr
     assert "0 missing, 0 unexpected" in result.stdout
     assert (tmp_path / "p.pt").stat().st_size > 600e6  # 180M float32 parameters
+
+
+# -- formats read off the file, sizes read off the tensors ---------------------------------------------------------
+def test_the_format_is_read_from_the_file(tmp_path: Path) -> None:
+    from samenav.models.weights import detect_format
+
+    dense = fake_tensors(duet_shapes(model_cfg("tiny")))
+    moe = {"routing": "multi", "position": "ffn", "num_experts": 4}
+    assert detect_format(wrap(dense, ddp=True)) == "duet"
+    assert detect_format(wrap(fake_tensors(duet_shapes(model_cfg("tiny"), moe=moe)), ddp=False)) == "same"
+    policy = tiny()
+    save_policy(tmp_path / "p.pt", policy, model_cfg("tiny"), None)
+    assert detect_format(torch.load(tmp_path / "p.pt", weights_only=True)) == "samenav"
+    lightning = {"pytorch-lightning_version": "2.6.0", "state_dict": {f"policy.{k}": v for k, v in
+                                                                       policy.state_dict().items()}}
+    assert detect_format(lightning) == "lightning"
+    assert detect_format(policy.state_dict(), set(policy.state_dict())) == "samenav"
+    with pytest.raises(ValueError, match="none of its 1 tensor names"):
+        detect_format({"state_dict": {"encoder.foo.weight": torch.zeros(1)}})
+    report = load_checkpoint(tiny(seed=5), lightning)  # source="auto"
+    assert report.missing == [] and report.unexpected == []
+    with pytest.raises(ValueError, match="is a lightning checkpoint, not duet"):
+        load_checkpoint(tiny(), lightning, source="duet")
+
+
+def test_the_sizes_are_read_off_a_checkpoints_tensors() -> None:
+    from samenav.models.weights import infer_model_sizes
+
+    cfg = model_cfg("tiny", img_feat_dim=768, obj_feat_dim=2048, vocab_size=1000, num_local_layers=3, ffn_size=96)
+    sizes = {k: v for k, (v, _) in infer_model_sizes(fake_tensors(duet_shapes(cfg))).items()}
+    assert sizes == {"model.vocab_size": 1000, "model.hidden_size": 64, "model.max_text_len": 512,
+                     "model.type_vocab_size": 2, "model.img_feat_dim": 768, "model.obj_feat_dim": 2048,
+                     "model.angle_feat_dim": 4, "model.max_action_steps": 100, "model.ffn_size": 96,
+                     "model.num_text_layers": 1, "model.num_pano_layers": 1, "model.num_local_layers": 3,
+                     "model.num_global_layers": 1}
+    moe = {"routing": "multi", "position": "kv", "num_experts": 6}
+    sizes = {k: v for k, (v, _) in infer_model_sizes(fake_tensors(duet_shapes(model_cfg("tiny"), moe=moe))).items()}
+    assert sizes["moe.num_experts"] == 6 and sizes["moe.position"] == "kv"
+
+
+def test_convert_takes_the_sizes_from_the_checkpoint(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    cfg = model_cfg("tiny", img_feat_dim=768, vocab_size=1000, num_global_layers=2)
+    source = fake_tensors(duet_shapes(cfg))
+    torch.save(wrap(source, ddp=True), tmp_path / "duet.pt")
+    assert convert.main([str(tmp_path / "duet.pt"), "model=tiny", f"out={tmp_path / 'p.pt'}"]) == 0  # --from auto
+    out = capsys.readouterr().out
+    for line in ("model.vocab_size=1000  (embeddings.word_embeddings.weight [1000, 64])",
+                 "model.img_feat_dim=768  (img_embeddings.img_linear.weight [64, 768])",
+                 "model.num_global_layers=2  (global_encoder.encoder.x_layers.N for N = 0..1)"):
+        assert f"from the checkpoint's shapes: {line}" in out
+    assert "0 missing, 0 unexpected" in out
+    policy = load_policy(tmp_path / "p.pt")
+    assert torch.equal(policy.state_dict()["global_branch.layers.1.ffn.fc1.weight"],
+                       source["global_encoder.encoder.x_layers.1.visn_inter.dense.weight"])
+
+
+def test_convert_reads_the_experts_of_a_same_checkpoint(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    moe = {"routing": "multi_task", "position": "ffn", "num_experts": 3}
+    torch.save(wrap(fake_tensors(duet_shapes(model_cfg("tiny"), moe=moe)), ddp=False), tmp_path / "same.pt")
+    assert convert.main([str(tmp_path / "same.pt"), "model=tiny", f"out={tmp_path / 'p.pt'}"]) == 0
+    assert "0 missing, 0 unexpected" in capsys.readouterr().out
+    config = load_policy(tmp_path / "p.pt").moe_config
+    assert (config.routing, config.position, config.num_experts) == ("multi_task", "ffn", 3)
+
+
+def test_an_override_that_does_not_fit_names_the_one_that_would(tmp_path: Path,
+                                                                capsys: pytest.CaptureFixture[str]) -> None:
+    torch.save(wrap(fake_tensors(duet_shapes(model_cfg("tiny", img_feat_dim=768))), ddp=False), tmp_path / "d.pt")
+    rc = convert.main([str(tmp_path / "d.pt"), "model=tiny", "model.img_feat_dim=2048", f"out={tmp_path / 'p.pt'}"])
+    err = capsys.readouterr().err.splitlines()
+    assert rc == 2 and not (tmp_path / "p.pt").exists()
+    assert err[1].strip().startswith("img_embeddings.img_linear.weight [64, 768] -> pano_embeddings.img_linear.weight")
+    assert err[-1] == "overrides that fit this checkpoint: model.img_feat_dim=768"
+
+
+def test_a_checkpoint_no_configuration_fits_says_so(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    source = fake_tensors(duet_shapes(model_cfg("tiny")))
+    source["local_encoder.encoder.x_layers.0.visn_inter.dense.weight"] = torch.zeros(96, 64)  # FFN 96, not 128
+    torch.save(wrap(source, ddp=False), tmp_path / "d.pt")
+    rc = convert.main([str(tmp_path / "d.pt"), "model=tiny", f"out={tmp_path / 'p.pt'}"])
+    err = capsys.readouterr().err.splitlines()
+    assert rc == 2 and not (tmp_path / "p.pt").exists()
+    assert "local_encoder.encoder.x_layers.0.visn_inter.dense.weight [96, 64]" in err[1]
+    assert err[-1].startswith("no model.* override fits")
+
+
+@pytest.mark.parametrize("content", [b"garbage, not a checkpoint", None])
+def test_convert_a_garbage_file_is_one_line_and_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                                       content: bytes | None) -> None:
+    src = tmp_path / "x.pt"
+    if content is None:
+        torch.save({"state_dict": {"foo.weight": torch.zeros(2)}}, src)  # a torch file, but nobody's policy
+    else:
+        src.write_bytes(content)
+    rc = convert.main([str(src), "model=tiny", f"out={tmp_path / 'p.pt'}"])
+    err = capsys.readouterr().err
+    assert rc == 2 and not (tmp_path / "p.pt").exists()
+    assert len(err.strip().splitlines()) == 1 and str(src) in err and err.startswith("error: ")
+
+
+def test_the_convert_command_exits_2_on_a_garbage_file(tmp_path: Path) -> None:
+    (tmp_path / "x.pt").write_text("hello")
+    result = subprocess.run([sys.executable, "-m", "samenav.convert", str(tmp_path / "x.pt"), f"out={tmp_path}/p.pt"],
+                            capture_output=True, text=True, timeout=120, check=False)
+    assert result.returncode == 2 and len(result.stderr.strip().splitlines()) == 1, result.stderr
