@@ -49,3 +49,15 @@ def world_data(tiny_world: Path):
     dm = PretrainDataModule(sources={"r2r": 1, "reverie": 1, "scalevln": 1}, root=tiny_world, heldout_max_episodes=4)
     dm.setup("fit")
     return dm
+
+
+@pytest.fixture(scope="module")
+def pretrained(tiny_world: Path, view_classes_file: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The folder of a finished two-step pretraining run (validated at step 2): policy.pt, checkpoints."""
+    from samenav.pretrain.config import compose_pretrain_config
+    from samenav.pretrain.run import pretrain
+
+    out = tmp_path_factory.mktemp("pretrained")
+    pretrain(compose_pretrain_config([*FAST, f"data.root={tiny_world}", f"data.mrc_targets={view_classes_file}",
+                                      "trainer.max_steps=2", "trainer.val_check_interval=2"], out))  # fmt: skip
+    return out

@@ -69,11 +69,11 @@ class PretrainDataModule(NavDataModule):
         self._view_classes: Any = None
 
     def validate_config(self) -> None:
-        super().validate_config()
-        for task in self.train_tasks:
+        for task in self.train_tasks:  # first: the parent's messages name the training command's keys
             if task not in TASKS or task in EVAL_ONLY_TASKS:
                 raise ConfigError(f"data.sources: {task!r} cannot be a pretraining source; valid: "
                                   f"{', '.join(t for t in TASKS if t not in EVAL_ONLY_TASKS)}")
+        super().validate_config()
 
     def unseen_houses(self) -> dict[str, str]:
         """scan -> ``task split`` for every house of a ``val_unseen`` / ``test`` split in the data root."""
