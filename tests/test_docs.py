@@ -17,7 +17,7 @@ import pytest
 from samenav.__main__ import commands
 
 ROOT = Path(__file__).resolve().parents[1]
-SCANNED = ("src", "conf", "docs", "benchmarks", "README.md", "Makefile")
+SCANNED = ("src", "conf", "docs", "benchmarks", "tests", "README.md", "Makefile", "pyproject.toml")
 TEXT_SUFFIXES = {".py", ".yaml", ".yml", ".md", ".txt", ".toml", ".cfg", ".json", ".sh", ""}
 SKIPPED_DIRS = {"__pycache__", "results"}  # results: machine-written benchmark output, not prose
 OUTSIDE = re.compile(r"REFERENCE\.md|REFERENCE\s*§|DESIGN\.md|\.\./shared|/shared/(?:REFERENCE|DESIGN|paper)")
@@ -37,8 +37,8 @@ def _text_files() -> list[Path]:
             if not f.is_file() or f.suffix not in TEXT_SUFFIXES or f.name.startswith("."):
                 continue
             rel = f.relative_to(ROOT).parts
-            if any(part in SKIPPED_DIRS or part.endswith(".egg-info") for part in rel):
-                continue
+            if any(part in SKIPPED_DIRS or part.endswith(".egg-info") for part in rel) or f == Path(__file__).resolve():
+                continue  # this file names what it looks for
             files.append(f)
     return files
 

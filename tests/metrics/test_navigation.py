@@ -1,4 +1,4 @@
-"""Every metric of REFERENCE.md §2 on hand-worked paths of the house (tests/metrics/conftest.py)."""
+"""Every metric of docs/data.md (Metric conventions) on hand-worked paths of the house (tests/metrics/conftest.py)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""NavGraph / Connectivity: the connectivity format of REFERENCE.md §1, shortest paths, bad files."""
+"""NavGraph / Connectivity: the connectivity format of docs/formats.md, shortest paths, bad files."""
 
 from __future__ import annotations
 
