@@ -33,7 +33,6 @@ specs_dir, runs_dir, results_dir, import_from.
 
 from __future__ import annotations
 
-import functools
 import json
 import math
 import os
@@ -57,6 +56,8 @@ from samenav.tables import figures
 from samenav.tables.collect import RUN_FILE, TableResult, collect_table, read_run, recorded_runs, run_dir
 from samenav.tables.render import format_duration, to_json_text, to_latex, to_markdown
 from samenav.tables.spec import Row, TableSpec, load_specs, source
+from samenav.train.results import code_version as results_code_version
+from samenav.train.results import version_label
 
 ROOT = Path(__file__).resolve().parents[3]  # the checkout (editable install); paths default to it
 # Seeds and per-job time limit of each profile (the profile config itself, conf/profile/<name>.yaml, sizes the run).
@@ -186,8 +187,11 @@ class Job:
 
 
 def row_overrides(spec: TableSpec, row: Row, profile: str, seed: int, extra: Sequence[str] = ()) -> list[str]:
-    """The training overrides of a run row (without ``hydra.run.dir``)."""
-    return [f"profile={profile}", f"seed={seed}", f"+experiment={spec.experiment}", *row.overrides, *extra]
+    """The training overrides of a run row (without ``hydra.run.dir``), its loggers' run named after the row."""
+    from samenav.report.naming import run_name
+
+    names = [f"run_name={run_name('train', seed, spec.id, row.id)}", f"run_group={spec.id}"]
+    return [f"profile={profile}", f"seed={seed}", f"+experiment={spec.experiment}", *row.overrides, *names, *extra]
 
 
 def output_overrides(path: Path, hydra_launcher: str = "") -> tuple[str, ...]:
@@ -241,26 +245,9 @@ def _clean_tail(text: str, lines: int = _TAIL_LINES) -> str:
     return "\n".join(kept[-lines:])
 
 
-CODE_PATHS = ("src", "conf", "pyproject.toml")  # what decides a run's numbers (experiments/ holds results)
-
-
-@functools.cache
-def code_version() -> str | None:
-    """``git describe`` of the checkout the jobs ran from, ``-dirty`` with uncommitted changes to the code or configs
-    (not to results: the tables this command writes must not mark their own index dirty); None outside git."""
-
-    def git(*args: str) -> str:
-        out = subprocess.run(["git", *args], cwd=ROOT, capture_output=True, text=True, timeout=10, check=False)
-        return out.stdout.strip() if out.returncode == 0 else ""
-
-    try:
-        describe = git("describe", "--always")
-        changed = git("status", "--porcelain", "--", *CODE_PATHS)
-    except (OSError, subprocess.SubprocessError):
-        return None
-    if not describe:
-        return None
-    return f"{describe}-dirty" if changed else describe
+def code_version() -> str:
+    """The code version the jobs run from (:func:`samenav.train.results.code_version`, as a comparable label)."""
+    return version_label(results_code_version())
 
 
 def _record(job: Job, status: str, started: float, **extra: Any) -> dict[str, Any]:
