@@ -84,9 +84,11 @@ def test_bad_init_from_files_fail_naming_the_file(train_cfg, tmp_path: Path) -> 
         build_module(train_cfg(tmp_path, f"init_from={tmp_path / 'other.pt'}"))
 
 
-def test_init_from_a_checkpoint_of_other_sizes_names_the_override(train_cfg, source, tmp_path: Path) -> None:
-    with pytest.raises(CheckpointMismatchError, match=r"overrides that fit this checkpoint: model.img_feat_dim=512"):
-        build_module(train_cfg(tmp_path, f"init_from={source['duet']}", "model.img_feat_dim=768"))
+@pytest.mark.parametrize("kind", ["duet", "converted"])
+def test_init_from_a_checkpoint_of_other_sizes_names_the_override(train_cfg, source, tmp_path: Path,
+                                                                  kind: str) -> None:
+    with pytest.raises(CheckpointMismatchError, match=r"overrides that fit this checkpoint.*: model.img_feat_dim=512"):
+        build_module(train_cfg(tmp_path, f"init_from={source[kind]}", "model.img_feat_dim=768"))
 
 
 def test_convert_then_train_and_convert_then_eval(train_cfg, eval_cfg, source, tmp_path: Path) -> None:

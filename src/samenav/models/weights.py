@@ -398,7 +398,7 @@ def load_checkpoint(policy: nn.Module, checkpoint: str | Path | Mapping[str, Any
         converted, report = convert_state_dict(tensors, target, rules=DUET_RULES if duet_named else None,
                                                name=label)
     except CheckpointShapeError as err:
-        hint = _overrides_hint(tensors, policy) if duet_named else None
+        hint = _overrides_hint(tensors, policy) if duet_named else _saved_config_hint(raw, fmt, policy)
         raise err.with_hint(hint) from None
     _load_into(policy, converted)
     return report
@@ -480,6 +480,19 @@ def _overrides_hint(tensors: Mapping[str, Tensor], policy: nn.Module) -> str:
     if not fits:
         return "no model.* override fits: the checkpoint's sizes are the configured ones, its tensors disagree"
     return "overrides that fit this checkpoint: " + " ".join(f"{k}={_hydra_value(v)}" for k, v, _ in fits)
+
+
+def _saved_config_hint(raw: Mapping[str, Any], fmt: str, policy: nn.Module) -> str | None:
+    """For a samenav file: the ``model.*`` sizes its own saved config has where this policy differs."""
+    node = raw.get("config") if fmt == "samenav" else raw.get("hyper_parameters")
+    saved = node.get("model") if isinstance(node, Mapping) else None
+    if not isinstance(saved, Mapping):
+        return None
+    fits = [(k, saved[k]) for k, v in policy_sizes(policy).items() if k in saved and saved[k] != v]
+    if not fits:
+        return None
+    return "overrides that fit this checkpoint (its saved config): " + " ".join(
+        f"model.{k}={_hydra_value(v)}" for k, v in fits)
 
 
 def _hydra_value(value: Any) -> str:
