@@ -1,0 +1,174 @@
+"""The release layouts (``data/layout=duet|scalevln|same``): the tiny world written in each, read back, checked.
+
+Every command docs/real-data.md shows runs here on files the project makes.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from samenav.data.check import check, main
+from samenav.data.layout import DataLayout, available_layouts
+from samenav.data.readers import read_episodes
+from samenav.sim.graph import Connectivity
+
+LAYOUTS = ("duet", "scalevln", "same")
+TASKS = ("r2r", "rxr_en", "reverie", "cvdn", "soon", "objnav", "r2r_ce", "scalevln")
+
+
+@pytest.fixture(scope="module")
+def worlds(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    """The tiny world (seed 0) written in each release layout (about 1.5 s each)."""
+    from samenav.world import generate
+
+    return {name: generate("tiny", tmp_path_factory.mktemp(f"world_{name}"), seed=0, layout=name) for name in LAYOUTS}
+
+
+def test_presets_are_the_hydra_group(tiny_world: Path) -> None:
+    from samenav.train.config import compose_config
+
+    assert set(available_layouts()) == {"samenav", *LAYOUTS}
+    assert DataLayout.preset("samenav", tiny_world) == DataLayout(tiny_world)  # the default is a preset
+    cfg = compose_config("train", ["data/layout=same", "data.layout.view_features=feats/views.hdf5"])
+    layout = DataLayout.from_mapping("/data", cfg.data.layout)
+    assert layout.name == "same" and layout.path("view_features") == Path("/data/feats/views.hdf5")
+    soon = "val_unseen_house_enc_pseudo_obj_ade30k_label.jsonl"
+    assert layout.annotations("soon", "val_unseen") == Path("/data/SOON") / soon
+    assert layout.annotations("soon", "test") == Path("/data/SOON/test_v2_enc.jsonl")
+    assert layout.annotations("r2r", "train") == Path("/data/R2R/R2R_train_mergesim_enc.json")
+    assert layout.annotations("objnav", "val_unseen") == Path("/data/MP3D/v1/val")
+    # a release's own split name passes through as it is
+    assert layout.annotations("soon", "val_train") == Path("/data/SOON/val_train_enc_pseudo_obj_ade30k_label.jsonl")
+    assert "test" not in layout.task_splits("rxr_en")  # the SAME release ships no RxR test file
+    duet = DataLayout.preset("duet", "/d")
+    assert duet.path("view_features") == Path("/d/R2R/features/pth_vit_base_patch16_224_imagenet.hdf5")
+    assert duet.annotations("rxr_en", "val_seen") == Path("/d/RxR/annotations/rxr_val_seen_guide_enc_xlmr.jsonl")
+    with pytest.raises(ValueError, match=r"unknown layout key 'view_feature'; valid keys: name, connectivity_dir"):
+        DataLayout.from_mapping("/d", {"view_feature": "x.hdf5"})
+    with pytest.raises(ValueError, match=r"unknown data layout 'hamt'; valid layouts: duet, same, samenav, scalevln"):
+        DataLayout.preset("hamt", "/d")
+
+
+@pytest.mark.parametrize("name", LAYOUTS)
+def test_each_layout_reads_back_the_same_episodes(worlds: dict[str, Path], tiny_world: Path, name: str) -> None:
+    """The world written in a release's layout holds the episodes of samenav's own, under the release's names."""
+    layout, own = DataLayout.preset(name, worlds[name]), DataLayout(tiny_world)
+    graphs, own_graphs = Connectivity.load(layout.connectivity), Connectivity.load(own.connectivity)
+    for task in TASKS:
+        for split in layout.task_splits(task):
+            eps = read_episodes(task, split, layout, graphs=graphs)
+            ref = read_episodes(task, split, own, graphs=own_graphs)
+            assert eps, (task, split)
+            if task == "rxr_en" and name == "same":  # SAME's file keys by "{path_id}_{k}" and keeps BERT ids
+                assert [(e.path, e.instruction) for e in eps] == [(e.path, e.instruction) for e in ref]
+                assert [e.instr_id for e in eps] == [f"{e.path_id}_0" for e in ref]
+                assert [e.extra["instruction_id"] for e in eps] == [e.extra["instruction_id"] for e in ref]
+            else:
+                assert [(e.instr_id, e.path, e.goal_vps, e.instr_encoding) for e in eps] == [
+                    (e.instr_id, e.path, e.goal_vps, e.instr_encoding) for e in ref
+                ], (task, split)
+
+
+@pytest.mark.parametrize("name", LAYOUTS)
+def test_check_passes_on_each_layout(worlds: dict[str, Path], name: str, capsys: pytest.CaptureFixture) -> None:
+    assert main([str(worlds[name]), f"layout={name}"]) == 0
+    out = capsys.readouterr().out
+    assert f"(layout {name})" in out and "0 missing, 0 malformed" in out
+    layout = DataLayout.preset(name, worlds[name])
+    assert str(layout.annotations("soon", "val_unseen").relative_to(worlds[name])) in out
+
+
+def test_check_names_a_missing_and_a_malformed_file(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    from samenav.world import generate
+
+    root = generate("tiny", tmp_path / "same", seed=0, layout="same")
+    layout = DataLayout.preset("same", root)
+    gone = layout.annotations("soon", "val_unseen")
+    gone.unlink()
+    broken = layout.annotations("r2r", "val_seen")
+    records = json.loads(broken.read_text())
+    del records[0]["path"]
+    broken.write_text(json.dumps(records))
+    assert main([str(root), "layout=same", "tasks=r2r,soon", "splits=val_seen,val_unseen"]) == 2
+    out = capsys.readouterr().out
+    soon = "SOON/val_unseen_house_enc_pseudo_obj_ade30k_label.jsonl"
+    assert f"missing   soon val_unseen        annotations      {soon}" in out
+    assert "malformed r2r val_seen" in out and "R2R/R2R_val_seen_enc.json" in out and "field 'path'" in out
+    assert "7 checked: 5 ok, 1 missing, 1 malformed" in out
+    # samenav's own names are not the SAME release's: every annotation file is missing under the default layout
+    findings = check(DataLayout(root), ["r2r"], ["val_unseen"])
+    assert [(f.what, f.status) for f in findings] == [
+        ("connectivity", "missing"), ("view features", "missing"), ("annotations", "missing")
+    ]
+    # SAME's LMDB object features are a folder: named as such, not silently skipped
+    obj = layout.object_features("reverie")
+    obj.unlink()
+    obj.mkdir()
+    finding = next(f for f in check(layout, ["reverie"], ["val_unseen"]) if f.what == "object features")
+    assert finding.status == "malformed" and "LMDB" in finding.detail
+    assert main([str(root), "layout=hamt"]) == 2 and "valid layouts" in capsys.readouterr().err
+    assert main([str(root), "task=r2r"]) == 2 and "unknown option 'task'" in capsys.readouterr().err
+
+
+def test_training_stops_with_the_check_list(worlds: dict[str, Path], tmp_path: Path) -> None:
+    """The DataModule the train command builds (``data.root=D data/layout=same``) checks before anything trains."""
+    from samenav.train.config import compose_config
+    from samenav.train.errors import ConfigError, DataNotFoundError
+    from samenav.train.run import build_datamodule
+
+    root = tmp_path / "same"
+    shutil.copytree(worlds["same"], root)
+    (root / "SOON" / "train_enc_pseudo_obj_ade30k_label.jsonl").unlink()
+    (root / "RXR-EN" / "RXR-EN_val_unseen_enc.json").unlink()
+    cfg = compose_config("train", ["profile=smoke", f"data.root={root}", "data/layout=same"], tmp_path / "run")
+    dm = build_datamodule(cfg)
+    with pytest.raises(DataNotFoundError) as err:
+        dm.setup("fit")
+    text = str(err.value)
+    assert f"python -m samenav.data.check {root} layout=same" in text
+    assert "missing   soon train" in text and "SOON/train_enc_pseudo_obj_ade30k_label.jsonl" in text
+    assert "missing   rxr_en val_unseen" in text and dm.train_episodes == {}
+    cfg = compose_config("train", ["profile=smoke", f"data.root={root}", "+data.layout.view_feature=x"], tmp_path)
+    with pytest.raises(ConfigError, match="unknown layout key 'view_feature'"):
+        build_datamodule(cfg)
+
+
+def test_documented_commands(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    """docs/real-data.md: write a world as the SAME release, check it, score a submission on it."""
+    from samenav.score import main as score
+
+    root = tmp_path / "same"
+    run = subprocess.run([sys.executable, "-m", "samenav.world", "preset=tiny", f"out={root}", "layout=same"],
+                         capture_output=True, text=True, timeout=300)  # fmt: skip
+    assert run.returncode == 0, run.stderr
+    assert main([str(root), "layout=same", "tasks=soon,rxr_en", "splits=val_unseen"]) == 0
+    layout = DataLayout.preset("same", root)
+    episodes = read_episodes("soon", "val_unseen", layout, graphs=Connectivity.load(layout.connectivity))
+    preds = []
+    for e in episodes:
+        centre = e.extra["bboxes"][e.path[-1]]["target"]["center"]
+        direction = [centre["heading"] % (2 * math.pi) / (2 * math.pi), (centre["elevation"] + math.pi) / (2 * math.pi)]
+        preds.append({"instr_id": e.instr_id, "trajectory": [[vp, 0.0, 0.0] for vp in e.path],
+                      "pred_obj_direction": direction})  # fmt: skip
+    path = tmp_path / "soon_preds.json"
+    path.write_text(json.dumps(preds))
+    capsys.readouterr()
+    args = ["--data-dir", str(root), "--layout", "same", "--task", "soon", "--split", "val_unseen", "--preds",
+            str(path)]  # fmt: skip
+    assert score(args) == 0
+    scores = json.loads(capsys.readouterr().out)
+    assert scores["sr"] == 100.0 and scores["det_sr"] == 100.0 and scores["num_episodes"] == len(episodes)
+    # RxR keyed as VLN-HAMT / DUET write it ({path_id}_{instruction_id}) scores on the SAME release's file too
+    rxr = read_episodes("rxr_en", "val_unseen", layout, graphs=Connectivity.load(layout.connectivity))
+    path.write_text(json.dumps([{"instr_id": f"{e.path_id}_{e.extra['instruction_id']}",
+                                 "trajectory": [[vp, 0.0, 0.0] for vp in e.path]} for e in rxr]))  # fmt: skip
+    assert score([*args[:4], "--task", "rxr_en", "--split", "val_unseen", "--preds", str(path)]) == 0
+    out, err = capsys.readouterr()
+    assert json.loads(out)["sr"] == 100.0 and "VLN-HAMT / DUET" in err
