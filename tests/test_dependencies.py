@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import ast
 import importlib.metadata
+import importlib.util
 import re
 import sys
 import tomllib
@@ -102,3 +103,19 @@ def test_networkx_is_no_core_dependency_and_optional_loggers_have_an_extra() -> 
     assert "tensorboard" in EXTRAS["tensorboard"]
     for option in ("tensorboard", "many"):
         assert 'pip install -e ".[tensorboard]"' in (ROOT / "conf" / "logger" / f"{option}.yaml").read_text()
+
+
+def test_a_logger_without_its_optional_package_is_one_config_error_naming_the_extra(tmp_path: Path) -> None:
+    import pytest
+    from omegaconf import OmegaConf
+
+    from samenav.train.errors import ConfigError
+    from samenav.train.run import instantiate_checked
+
+    if importlib.util.find_spec("tensorboard") or importlib.util.find_spec("tensorboardX"):
+        pytest.skip("tensorboard is installed here")
+    node = OmegaConf.load(ROOT / "conf" / "logger" / "tensorboard.yaml").tensorboard
+    node.save_dir = str(tmp_path)
+    with pytest.raises(ConfigError, match=r'^logger.tensorboard: .*pip install -e "\.\[tensorboard\]"$') as err:
+        instantiate_checked(node, "logger.tensorboard")
+    assert "\n" not in str(err.value)

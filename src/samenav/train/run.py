@@ -77,7 +77,8 @@ def instantiate_checked(node: Any, key: str, **kwargs: Any) -> Any:
         if isinstance(cause, SamenavRunError):
             raise cause from None
         if isinstance(cause, ImportError):  # an optional package (pyproject.toml's extras), not a broken install
-            raise ConfigError(f"{key}: {cause} -- it is optional: logger=tensorboard|many need "
+            first = str(cause).splitlines()[0] if str(cause) else type(cause).__name__
+            raise ConfigError(f"{key}: {first} -- it is optional: logger=tensorboard|many need "
                               f"pip install -e \".[tensorboard]\"") from None
         raise ConfigError(f"{key}: {cause if cause is not None else err}") from None
 
