@@ -30,6 +30,12 @@ FAST = [
 ]
 
 
+@pytest.fixture(scope="session")
+def fast_overrides(tiny_world: Path) -> list[str]:
+    """``FAST`` on the tiny world, as command-line overrides (for tests that run ``python -m samenav.train``)."""
+    return [*FAST, f"data.root={tiny_world}"]
+
+
 @pytest.fixture
 def train_cfg(tiny_world: Path) -> Callable[..., DictConfig]:
     """``train_cfg(run_dir, *overrides)``: the training config of a fast run on the tiny world."""

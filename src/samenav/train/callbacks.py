@@ -45,8 +45,8 @@ class LastCheckpoint(Checkpoint):
 
     * every ``every_n_train_steps`` steps, at the end of the step, unless a validation follows it;
     * after every validation, so the best-checkpoint bookkeeping it changed survives a restart;
-    * on SIGTERM (after the step and its validation end, where Lightning stops a terminated run) and when
-      training ends.
+    * on SIGTERM between steps (where Lightning stops a terminated run; one inside a validation leaves the
+      previous checkpoint, since the validation must run again) and when training ends.
 
     Lightning resumes a checkpoint written at the end of a step as "this step and its validation are done": a kill
     during that validation would resume without it (another best checkpoint, other final metrics). So a step
@@ -100,11 +100,12 @@ class LastCheckpoint(Checkpoint):
             self.save(trainer)
 
     def on_exception(self, trainer: L.Trainer, pl_module: Any, exception: BaseException) -> None:
-        """SIGTERM only: Lightning raises it between steps, a point as clean as the end of a step. Any other
-        exception may come mid-step (or from a diverged one): the last periodic checkpoint stays the resume point."""
+        """SIGTERM between steps only: there Lightning stops as cleanly as at the end of a step. A SIGTERM inside
+        a validation stops it half done (its predictions so far live only in memory), and any other exception
+        may come mid-step or from a diverged one: the last checkpoint written stays the resume point."""
         from lightning.pytorch.utilities.exceptions import SIGTERMException
 
-        if isinstance(exception, SIGTERMException) and self._fitting(trainer):
+        if isinstance(exception, SIGTERMException) and self._fitting(trainer) and not trainer.validating:
             self.save(trainer)
 
 

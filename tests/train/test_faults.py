@@ -1,0 +1,98 @@
+"""Fault injection: a run killed at any moment resumes with ``ckpt_path=last`` to the final metrics of an
+uninterrupted run, and loses no record on the way.
+
+Each case runs ``python -m samenav.train`` in a subprocess (``fault_run.py``) on the issue's schedule: 8 steps,
+validation every 4, ``last.ckpt`` every 2 -- so steps 4 and 8 both validate and save ``last.ckpt``, the
+coincidence the shipped profiles have (quick 250 / 50, full 1000 / 500). The process kills itself (SIGKILL, or
+SIGTERM) at the moment named, then a second process resumes the same folder. One uninterrupted reference run is
+shared by every case.
+"""
+
+from __future__ import annotations
+
+import csv
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+
+from samenav.train.results import read_metrics
+
+pytestmark = pytest.mark.slow
+
+SCRIPT = Path(__file__).with_name("fault_run.py")
+SCHEDULE = ["trainer.max_steps=8", "trainer.val_check_interval=4", "callbacks.last.every_n_train_steps=2", "seed=1"]
+SIGKILLED, SIGTERM_EXIT = -9, 143
+
+
+def launch(run_dir: Path, overrides: list[str], moment: str = "none", step: int = 0, *extra: str,
+           tmpdir: Path | None = None) -> subprocess.CompletedProcess[str]:  # fmt: skip
+    env = {**os.environ, "TMPDIR": str(tmpdir or run_dir.parent)}
+    return subprocess.run(
+        [sys.executable, str(SCRIPT), moment, str(step), *overrides, *SCHEDULE, f"hydra.run.dir={run_dir}", *extra],
+        capture_output=True, text=True, timeout=900, cwd=run_dir.parent, env=env,
+    )  # fmt: skip
+
+
+def scores(metrics: dict) -> dict:
+    return {k: v for k, v in metrics.items() if k != "run"}
+
+
+def logged_steps(run_dir: Path) -> list[int]:
+    with open(run_dir / "csv" / "metrics.csv", newline="") as f:
+        return [int(r["step"]) for r in csv.DictReader(f) if r.get("train/loss")]
+
+
+@pytest.fixture(scope="module")
+def reference(fast_overrides: list[str], tmp_path_factory: pytest.TempPathFactory) -> dict:
+    run = tmp_path_factory.mktemp("faults") / "reference"
+    proc = launch(run, fast_overrides)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    metrics = read_metrics(run / "metrics.json")
+    assert metrics["run"]["status"] == "done" and metrics["run"]["global_step"] == 8
+    return metrics
+
+
+# (moment, step it hits, exit status of the killed run, step of the last.ckpt it leaves)
+CASES = [
+    ("train_step", 3, SIGKILLED, 2),
+    ("validation", 4, SIGKILLED, 2),  # the validation of a last.ckpt step: it must run again on resume
+    ("validation", 8, SIGKILLED, 6),
+    ("checkpoint_write", 6, SIGKILLED, 4),  # resumes from the checkpoint written after step 4's validation
+    ("best_write", 4, SIGKILLED, 2),
+    ("final_eval", 0, SIGKILLED, 8),
+    ("sigterm_step", 3, SIGTERM_EXIT, 3),
+    ("sigterm_validation", 4, SIGTERM_EXIT, 2),  # Lightning stops the validation half done: it must run again
+]
+
+
+@pytest.mark.parametrize(("moment", "step", "status", "left"), CASES, ids=[f"{m}-{s}" for m, s, _, _ in CASES])
+def test_a_killed_run_resumes_to_the_uninterrupted_metrics(reference, fast_overrides, tmp_path, moment, step,
+                                                           status, left):  # fmt: skip
+    run, tmpdir = tmp_path / "run", tmp_path / "tmpdir"
+    tmpdir.mkdir()
+    killed = launch(run, fast_overrides, moment, step, tmpdir=tmpdir)
+    assert killed.returncode == status, killed.stderr[-3000:]
+    if status == SIGTERM_EXIT:  # one line naming how to resume, no traceback
+        assert "terminated (SIGTERM); resume with ckpt_path=last" in killed.stderr
+        assert "Traceback" not in killed.stderr
+        assert read_metrics(run / "metrics.json")["run"]["status"] == "interrupted"
+    # nothing truncated under a final name, nothing left in $TMPDIR
+    for ckpt in (run / "checkpoints").glob("*.ckpt"):
+        torch.load(ckpt, weights_only=False, map_location="cpu")
+    assert torch.load(run / "checkpoints" / "last.ckpt", weights_only=False)["global_step"] == left
+    assert not [p for p in tmpdir.rglob("*") if p.is_file() and not p.relative_to(tmpdir).parts[0].startswith(
+        "torchinductor_")]  # torch's compile cache only (Lightning's own writer copied checkpoints through here)
+    before = logged_steps(run)
+
+    resumed = launch(run, fast_overrides, "none", 0, "ckpt_path=last")
+    assert resumed.returncode == 0, resumed.stderr[-3000:]
+    metrics = read_metrics(run / "metrics.json")
+    assert metrics["run"]["status"] == "done" and metrics["run"]["resumed_from"].endswith("last.ckpt")
+    assert scores(metrics) == scores(reference)
+    assert not list(run.rglob(".*.tmp"))  # the killed write's temporary file is gone
+    after = logged_steps(run)
+    assert after[: len(before)] == before and set(after) >= set(range(8))  # the log grew, nothing was deleted
