@@ -124,9 +124,24 @@ def test_every_documented_command_exists(md: Path) -> None:
     assert named <= known, f"{md.relative_to(ROOT)} names commands that do not exist: {sorted(named - known)}"
 
 
+def _exists(path: str) -> bool:
+    """A repository path, or a pytest node id ``tests/x.py::test_name`` whose test function is there."""
+    file, _, test = path.partition("::")
+    if not test:
+        return (ROOT / file).exists()
+    name = test.split("::")[-1].split("[")[0]
+    return (ROOT / file).is_file() and f"def {name}(" in (ROOT / file).read_text(encoding="utf-8")
+
+
 @pytest.mark.parametrize("md", DOCS, ids=[str(d.relative_to(ROOT)) for d in DOCS])
 def test_every_repository_path_the_docs_name_exists(md: Path) -> None:
     """Paths in code spans (`conf/...`, `experiments/acceptance/...`) that a reader would open; patterns skipped."""
     named = re.findall(r"`((?:conf|docs|experiments|benchmarks|src|tests)/[^`\s]*)`", md.read_text(encoding="utf-8"))
-    missing = [p for p in named if not re.search(r"[{}<>*|]|\.\.\.", p) and not (ROOT / p).exists()]
+    missing = [p for p in named if not re.search(r"[{}<>*|]|\.\.\.", p) and not _exists(p)]
     assert not missing, f"{md.relative_to(ROOT)} names paths that do not exist: {missing}"
+
+
+def test_a_named_test_must_exist_in_its_file() -> None:
+    assert _exists("tests/test_docs.py::test_a_named_test_must_exist_in_its_file")
+    assert not _exists("tests/test_docs.py::test_that_was_renamed")
+    assert not _exists("conf/no_such_group.yaml")
