@@ -41,10 +41,10 @@ def recorded() -> dict[str, Any]:
     return torch.load(FIXTURE / "steps.pt", weights_only=True)
 
 
-def converted_policy(tmp_path: Path, extra: list[str]) -> SAMEPolicy:
+def converted_policy(tmp_path: Path, extra: list[str], base: list[str] = DUET_OVERRIDES) -> SAMEPolicy:
     """``python -m samenav.convert duet_checkpoint.pt --from duet ...`` then ``load_policy``, in eval mode."""
     out = tmp_path / "policy.pt"
-    rc = convert.main([str(FIXTURE / "duet_checkpoint.pt"), "--from", "duet", *DUET_OVERRIDES, *extra, f"out={out}"])
+    rc = convert.main([str(FIXTURE / "duet_checkpoint.pt"), "--from", "duet", *base, *extra, f"out={out}"])
     assert rc == 0
     policy = load_policy(out).eval()
     return policy
@@ -191,6 +191,17 @@ def test_the_converted_duet_checkpoint_maps_every_tensor(tmp_path: Path, capsys:
     assert "183 source tensors mapped onto 183 parameters" in out
     assert "0 unexpected" in out
     assert "6 missing" in out and "obj_head.out.weight" in out  # DUET builds no grounding head without objects
+
+
+def test_sizes_read_off_the_checkpoint_give_duets_function(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """From the paper-size config, only the head count (invisible in the tensors) given: the converter reads every
+    other size off the checkpoint, and the result computes DUET's function."""
+    assert convert.main([str(FIXTURE / "duet_checkpoint.pt"), f"out={tmp_path / 'x.pt'}"]) == 2
+    assert "set it" in capsys.readouterr().err  # 64 hidden, duet_base's 12 heads: names model.num_heads
+    policy = converted_policy(tmp_path, [], base=["model=duet_base", "model.num_heads=4"])
+    out = capsys.readouterr().out
+    assert "from the checkpoint's shapes: model.img_feat_dim=768" in out and "model.num_local_layers=2" in out
+    check_policy(policy)
 
 
 def test_the_dense_policy_computes_duets_function(tmp_path: Path) -> None:
