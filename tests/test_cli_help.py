@@ -62,3 +62,13 @@ def test_every_command_answers_help(cmd: Command) -> None:
     assert out.returncode == 0, f"python -m {cmd.module} --help exited {out.returncode}: {out.stderr[-2000:]}"
     first = out.stdout.lstrip().splitlines()[0] if out.stdout.strip() else ""
     assert first.lower().startswith("usage:") and cmd.module in first, (cmd.module, out.stdout[:500])
+
+
+def test_params_names_a_bad_override_on_one_line(capsys: pytest.CaptureFixture[str]) -> None:
+    from samenav.models.params import main as params_main
+
+    with pytest.raises(SystemExit) as exit_info:
+        params_main(["model=tiny", "bogus=1"])
+    assert exit_info.value.code == 2
+    last = capsys.readouterr().err.strip().splitlines()[-1]
+    assert "error: Could not override 'bogus'" in last and "Traceback" not in last

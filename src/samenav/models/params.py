@@ -99,10 +99,12 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("--top-k", type=int, default=2, help="top-k in the table (no overrides)")
     args = parser.parse_args(argv)
     if args.overrides:
+        from hydra.errors import HydraException
+
         try:
             print(describe(*count_composed(args.overrides)))
-        except ValueError as err:
-            parser.error(str(err))
+        except (ValueError, HydraException) as err:  # a bad override: Hydra's message on one line, exit status 2
+            parser.error(" ".join(str(err).split()))
     else:
         print(format_table(table(num_experts=args.num_experts, top_k=args.top_k)))
 
