@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import shutil
 import subprocess
 import sys
@@ -172,3 +173,26 @@ def test_documented_commands(tmp_path: Path, capsys: pytest.CaptureFixture) -> N
     assert score([*args[:4], "--task", "rxr_en", "--split", "val_unseen", "--preds", str(path)]) == 0
     out, err = capsys.readouterr()
     assert json.loads(out)["sr"] == 100.0 and "VLN-HAMT / DUET" in err
+
+
+def test_real_data_tables_are_the_presets() -> None:
+    """docs/real-data.md lists, per layout, exactly what ``needed_files`` derives from the preset."""
+    from samenav.data.check import needed_files
+
+    text = (Path(__file__).resolve().parents[2] / "docs" / "real-data.md").read_text(encoding="utf-8")
+    for name in available_layouts():
+        section = re.search(rf"\n### {name}( \(default\))?\n(.*?)\n#", text, re.S).group(2)
+        listed = [line.split(None, 1) if not line.startswith("    every task") else ["every task", line[16:]]
+                  for line in section.splitlines() if line.startswith("    ")]  # fmt: skip
+        assert [(t, f.strip()) for t, f in listed] == needed_files(DataLayout.preset(name, "D")), name
+
+
+def test_check_takes_layout_overrides(worlds: dict[str, Path], tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    """``layout.KEY=VALUE`` on the check's command line, as docs/real-data.md shows it."""
+    root = tmp_path / "duet"
+    shutil.copytree(worlds["duet"], root)
+    views = root / "R2R" / "features"
+    (views / "pth_vit_base_patch16_224_imagenet.hdf5").rename(views / "my_views.hdf5")
+    assert main([str(root), "layout=duet", "tasks=r2r"]) == 2
+    assert "missing   shared                 view features" in capsys.readouterr().out
+    assert main([str(root), "layout=duet", "layout.view_features=R2R/features/my_views.hdf5", "tasks=r2r"]) == 0

@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from samenav.data.episode import TASKS
-from samenav.data.layout import DataLayout, available_layouts, resolve_layout
+from samenav.data.layout import ANNOTATION_KEYS, DataLayout, available_layouts, resolve_layout
 
 SAMPLE_RECORDS = 3  # records read per annotation file (per scene file for ObjectNav)
 OBJECT_FEATURE_TASKS = ("reverie", "soon")
@@ -151,6 +151,34 @@ def check(
     return out
 
 
+def needed_files(layout: DataLayout) -> list[tuple[str, str]]:
+    """``(task, files)`` rows: what each task needs under ``layout``, split names as the files spell them (the
+    table of docs/real-data.md)."""
+
+    def with_splits(task: str) -> str:
+        names = layout.task_splits(task)
+        pattern = getattr(layout, ANNOTATION_KEYS[task])
+        named = layout.files.get(task, {})
+        plain = [names[s] for s in names if s not in named]
+        spelled = plain[0] if len(plain) == 1 else "{" + ",".join(plain) + "}"
+        text = pattern.replace("{split}", spelled) if plain else pattern
+        extra = [f"{path} ({split})" for split, path in named.items()]
+        return ", ".join([text] * bool(plain) + extra)
+
+    rows = [("every task", f"{layout.connectivity_dir}/{{scans.txt,{{scan}}_connectivity.json}}, "
+                           f"{layout.view_features}")]  # fmt: skip
+    for task in TASKS:
+        files = with_splits(task)
+        if task == "reverie":
+            files += f", {layout.reverie_bboxes}, {layout.reverie_obj_features}"
+        elif task == "soon":
+            files += f", {layout.soon_obj_features}"
+        elif task == "objnav":
+            files += " (one {scan}.json per scene)"
+        rows.append((task, files))
+    return rows
+
+
 def report(layout: DataLayout, findings: Sequence[Finding]) -> str:
     counts = {s: sum(f.status == s for f in findings) for s in ("ok", "missing", "malformed")}
     lines = [f"data root {layout.root} (layout {layout.name})"]
@@ -213,7 +241,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     return 0 if all(f.ok for f in findings) else 2
 
 
-__all__ = ["Finding", "check", "main", "problems", "report", "resolve_layout"]
+__all__ = ["Finding", "check", "main", "needed_files", "problems", "report", "resolve_layout"]
 
 if __name__ == "__main__":
     sys.exit(main())
