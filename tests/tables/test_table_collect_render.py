@@ -81,7 +81,9 @@ def test_claims_hold_and_fail_on_our_numbers(specs, write_run, tmp_path: Path) -
     assert verdicts["The default lambda = 0.8 beats lambda = 0.2 on REVERIE SR and SPL"] is False  # SPL 20 < 30
     assert all(c.holds is True for c in table.paper_claims)
     md = to_markdown(table)
-    assert "✓ holds" in md and "✗ does not hold" in md
+    # one seed and no per-episode results: the interval verdict says so instead of inventing an interval
+    assert "? undecided (no per-episode results)" in md and "✓ holds |" in md  # the latter: the paper's numbers
+    assert all(v.verdict == "undecided (no per-episode results)" and v.interval is None for v in table.verdicts)
 
 
 def test_claim_kinds_ties_means_and_missing() -> None:
@@ -116,7 +118,7 @@ def test_output_shapes(specs, write_run, tmp_path: Path) -> None:
     md = to_markdown(table).splitlines()
     head = next(i for i, ln in enumerate(md) if ln.startswith("| Training data"))
     body = md[head + 2 : head + 2 + len(spec.rows)]
-    assert all(ln.count(" | ") == n_cols + 3 for ln in [md[head], *body])  # label + cells + status, seeds, wall
+    assert all(ln.count(" | ") == n_cols + 4 for ln in [md[head], *body])  # label + cells + status, n, seeds, wall
     assert "*14.00 (19.61)*" in body[0]  # R2R-only model on REVERIE: zero-shot, italic; decimals as the paper's TL
     assert body[0].startswith("| R2R | 10.00 (14.33)")
     tex = to_latex(table)

@@ -5,6 +5,12 @@ Run directories are ``<runs_root>/<profile>/<table>/<row>/seed<N>/``. A run coun
 by ``reproduce``) records the command, exit status, wall time and, for a failed run, the reason. Nothing here invents
 a number: a cell without a run says so.
 
+A finished run is *refused* (shown as failed with the reason, never averaged in, and not retrained unless
+``force=true``: the record is evidence to inspect, not to overwrite) when its record says it trained on a wall-clock
+budget (``budget: time``: its step count depends on the machine), when its ``config_hash`` is not the hash of its
+``config``, or when its ``episodes.jsonl.gz`` does not average to its ``metrics.json``. A table whose runs come from
+different code versions is refused as a whole unless ``allow_mixed_versions`` (then it names the versions).
+
 Run folders (checkpoints, logs) stay on the machine that trained them; the table JSON files under
 ``experiments/results/<profile>/`` are what gets committed. A (row, seed) whose run folder is absent but which such a
 file records (finished, or failed with its reason) is read from that record (:func:`recorded_runs`), so re-rendering
@@ -22,12 +28,25 @@ from typing import Any
 
 from samenav.tables.claims import ClaimResult, check_claims
 from samenav.tables.spec import PaperNumber, Row, TableSpec, source
+from samenav.tables.stats import Sample, Verdict, episode_sample, judge
+from samenav.train.results import (
+    EPISODES_FILE,
+    check_config_hash,
+    check_episodes,
+    read_episodes,
+    version_label,
+)
 
 METRICS_FILE = "metrics.json"
 RUN_FILE = "run.json"
 _FAILED = frozenset({"failed", "error", "crashed"})
 _UNFINISHED = frozenset({"running", "started", "interrupted"})
 _WALL_KEYS = ("wall_time_s", "wall_time", "time_s", "elapsed_s", "train_time_s")
+NOT_RECORDED = "not recorded"  # the code version of a run whose record predates it
+
+
+class MixedVersionsError(ValueError):
+    """A table's runs come from different code versions (and ``allow_mixed_versions`` is off)."""
 
 
 def run_dir(runs_root: Path, profile: str, table: str, row: str, seed: int) -> Path:
@@ -60,7 +79,9 @@ def read_metrics(path: Path) -> tuple[dict[str, float], dict[str, Any]]:
     for name in ("info", "run"):
         if isinstance(data.get(name), Mapping):
             info.update(data[name])
-    flat = _flatten(metrics_part if metrics_part is not None else data)
+    # the run record (config, machine, ...) is not metrics, however deep its keys
+    flat = _flatten(metrics_part if metrics_part is not None else {k: v for k, v in data.items()
+                                                                   if k not in ("info", "run")})  # fmt: skip
     metrics: dict[str, float] = {}
     for k, v in flat.items():
         is_number = isinstance(v, int | float) and not isinstance(v, bool)
@@ -94,10 +115,24 @@ class SeedRun:
     info: Mapping[str, Any] = field(default_factory=dict)
     record: Mapping[str, Any] = field(default_factory=dict)
     reason: str | None = None
+    refused: bool = False  # finished, but its record cannot enter a table (see the module docstring)
+    episodes: Mapping[str, Mapping[str, float]] | None = None  # split/task/metric -> instr_id -> value
 
     @property
     def wall_time_s(self) -> float | None:
         return wall_time(self.info, self.record)
+
+    @property
+    def code(self) -> str:
+        """The code version label the run recorded (its own record, else ``reproduce``'s ``run.json``)."""
+        for src in (self.info, self.record):
+            if src.get("code") is not None:
+                return version_label(src["code"])
+        return NOT_RECORDED
+
+    def sample(self, key: str) -> Sample:
+        """The run's mean on ``key`` with its per-episode values where recorded."""
+        return episode_sample(self.metrics[key], (self.episodes or {}).get(key))
 
     @property
     def recorded_in(self) -> str | None:
@@ -124,16 +159,42 @@ def read_run(path: Path, seed: int) -> SeedRun:
         except (ValueError, json.JSONDecodeError) as e:
             return SeedRun(seed, path, "failed", record=record, reason=f"unreadable {METRICS_FILE}: {e}")
         status = str(info.get("status", "done")).lower()
+        if status not in _FAILED and status not in _UNFINISHED:
+            try:
+                episodes = _checked_episodes(path, metrics, info)
+            except ValueError as e:
+                return SeedRun(seed, path, "failed", metrics, info, record, f"refused: {e}", refused=True)
+            return SeedRun(seed, path, "done", metrics, info, record, episodes=episodes)
         if status in _FAILED:
             parts = [str(x) for x in (info.get("error"), record.get("reason")) if x]
             reason = "\n".join(parts) or "the training run marked itself failed"
             return SeedRun(seed, path, "failed", metrics, info, record, reason)
-        if status in _UNFINISHED:  # killed mid-run: not finished, so it is run again
-            return SeedRun(seed, path, "missing", metrics, info, record)
-        return SeedRun(seed, path, "done", metrics, info, record)
+        # killed mid-run: not finished, so it is run again
+        return SeedRun(seed, path, "missing", metrics, info, record)
     if record.get("status") == "failed":
         return SeedRun(seed, path, "failed", record=record, reason=str(record.get("reason") or "failed"))
     return SeedRun(seed, path, "missing", record=record)
+
+
+def _checked_episodes(path: Path, metrics: Mapping[str, float], info: Mapping[str, Any]) -> dict[str, dict[str, float]]:
+    """Per-episode values of a finished run by key and instr_id ({} when it wrote none), after the checks that
+    refuse a record: its budget, its config hash, and that its episodes average to its metrics."""
+    where = str(path / METRICS_FILE)
+    if info.get("budget") == "time":
+        raise ValueError(f"{where}: trained on a wall-clock budget (run.budget: time), so its step count depends on "
+                         f"the machine; tables take step-budgeted runs only (trainer.max_time=null)")  # fmt: skip
+    check_config_hash(info, where)
+    file = path / EPISODES_FILE
+    if not file.is_file():
+        return {}
+    rows = read_episodes(file)
+    check_episodes(rows, metrics, str(file))
+    out: dict[str, dict[str, float]] = {}
+    for row in rows:
+        for k, v in row.items():
+            if k not in ("split", "task", "instr_id") and v is not None:
+                out.setdefault(f"{row['split']}/{row['task']}/{k}", {})[row["instr_id"]] = float(v)
+    return out
 
 
 Recorded = Mapping[tuple[str, str, int], SeedRun]  # (table, row, seed) of a run row -> its recorded run
@@ -184,13 +245,15 @@ def recorded_runs(results_dir: Path, specs: Mapping[str, TableSpec], runs_root: 
                             m[key] = float(v)
                 wall = entry.get("wall_time_s")
                 failures = {int(k): str(v) for k, v in entry.get("failures", {}).items()}
+                codes = {int(k): str(v) for k, v in entry.get("code", {}).items()}
             except (KeyError, TypeError, ValueError) as e:
                 raise _results_error(path, f"row {entry.get('id', '?')!r}: malformed ({type(e).__name__}: {e})") from e
             if src != (table_id, rid):  # a reusing table: only its own columns' metrics
                 extra += [((*src, seed), metrics) for seed, metrics in zip(seeds, per_seed)]
                 continue
             for seed, metrics in zip(seeds, per_seed):
-                record = {"recorded_in": str(path), "wall_time_s": wall}
+                record = {"recorded_in": str(path), "wall_time_s": wall,
+                          **({"code": codes[seed]} if codes.get(seed, NOT_RECORDED) != NOT_RECORDED else {})}
                 found[(*src, seed)] = SeedRun(seed, run_dir(runs_root, profile, *src, seed), "done", metrics,
                                               record=record)  # fmt: skip
             for seed, reason in failures.items():
@@ -280,6 +343,8 @@ class TableResult:
     rows: tuple[RowResult, ...]
     claims: tuple[ClaimResult, ...]
     paper_claims: tuple[ClaimResult, ...]
+    verdicts: tuple[Verdict, ...] = ()  # one per claim: the interval verdict (samenav.tables.stats)
+    versions: Mapping[str, tuple[str, ...]] = field(default_factory=dict)  # code version -> "row seed N" runs
 
     @property
     def wall_time_s(self) -> float:
@@ -323,19 +388,48 @@ def _cells(spec: TableSpec, row: Row, runs: Sequence[SeedRun]) -> tuple[Cell, ..
     return tuple(cells)
 
 
+def code_versions(rows: Sequence[RowResult]) -> dict[str, tuple[str, ...]]:
+    """Code version -> the finished runs (``table/row/seedN`` of their source) that ran it, over a table's rows."""
+    out: dict[str, list[str]] = {}
+    for rr in rows:
+        for r in rr.runs:
+            name = f"{'/'.join(rr.source or (rr.row.id,))}/seed{r.seed}"
+            if r.status == "done" and name not in out.get(r.code, ()):
+                out.setdefault(r.code, []).append(name)
+    return {k: tuple(v) for k, v in sorted(out.items())}
+
+
+def check_versions(spec: TableSpec, versions: Mapping[str, Sequence[str]], allow_mixed: bool) -> None:
+    """Refuse a table mixing code versions (runs whose version was not recorded count as their own version)."""
+    if len(versions) > 1 and not allow_mixed:
+        listed = "; ".join(f"{v}: {', '.join(runs)}" for v, runs in versions.items())
+        raise MixedVersionsError(f"table {spec.id}: its runs come from {len(versions)} code versions ({listed}); "
+                                 "rerun them from one version, or pass allow_mixed_versions=true")  # fmt: skip
+
+
+def claim_samples(rows: Sequence[RowResult], keys: set[str]) -> dict[str, list[dict[str, Sample]]]:
+    """Row id -> one ``key -> Sample`` mapping per finished seed (the input of :func:`samenav.tables.stats.judge`)."""
+    return {rr.row.id: [{k: r.sample(k) for k in keys if k in r.metrics} for r in rr.runs if r.status == "done"]
+            for rr in rows if not rr.row.paper_only}  # fmt: skip
+
+
 def collect_table(
-    spec: TableSpec, runs_root: Path, profile: str, seeds: Sequence[int], recorded: Recorded | None = None
+    spec: TableSpec, runs_root: Path, profile: str, seeds: Sequence[int], recorded: Recorded | None = None,
+    allow_mixed_versions: bool = False,
 ) -> TableResult:
-    """Read every row's runs for ``seeds`` (run folders, else ``recorded``) and judge the claims on our means and on
-    the paper's numbers."""
+    """Read every row's runs for ``seeds`` (run folders, else ``recorded``), refuse mixed code versions (unless
+    allowed), and judge the claims on our means, with intervals, and on the paper's numbers."""
     rows = []
     for row in spec.rows:
         src = source(spec, row)
         runs = () if src is None else tuple(find_run(runs_root, profile, src, s, recorded) for s in seeds)
         rows.append(RowResult(row, _row_status(row, runs), src, runs, _cells(spec, row, runs)))
+    versions = code_versions(rows)
+    check_versions(spec, versions, allow_mixed_versions)
     ranked = tuple(r.id for r in spec.rows if not r.paper_only)
     ours = {rr.row.id: {c.key: c.mean for c in rr.cells} for rr in rows}
     paper = {rr.row.id: {c.key: (None if c.paper is None else float(c.paper)) for c in rr.cells} for rr in rows}
+    samples = claim_samples(rows, {k for c in spec.claims for k in c.keys})
     return TableResult(
         spec,
         profile,
@@ -343,4 +437,6 @@ def collect_table(
         tuple(rows),
         tuple(check_claims(spec.claims, ours, ranked)),
         tuple(check_claims(spec.claims, paper, ranked)),
+        tuple(judge(c, samples, ranked) for c in spec.claims),
+        versions,
     )

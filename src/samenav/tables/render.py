@@ -3,7 +3,12 @@
 Every cell reads ``ours (paper)``. ``ours`` is a number only when a finished run wrote it; otherwise it says why
 there is none: ``–`` (no finished run; the row's status says failed or not run), ``n/a`` (the run wrote no such
 metric), ``not yet available`` (the capability does not exist yet). Zero-shot cells (tasks the row did not train on)
-are italic in Markdown and LaTeX and flagged in JSON.
+are italic in Markdown and LaTeX and flagged in JSON. A cell based on fewer seeds than its row shows its own
+``[n=...]``.
+
+Each claim of the paper gets a verdict with an interval (:mod:`samenav.tables.stats`): holds, contradicted or
+undecided, the gap with its 95 % interval, the method, and for an undecided claim roughly how many seeds would decide
+it; the paper's own numbers are judged too, as a check of the transcription.
 """
 
 from __future__ import annotations
@@ -12,14 +17,17 @@ import json
 from collections.abc import Sequence
 from typing import Any
 
+from samenav.tables.claims import ClaimResult
 from samenav.tables.collect import Cell, RowResult, TableResult
 from samenav.tables.spec import HIGHER_IS_BETTER, LOWER_IS_BETTER, Column
+from samenav.tables.stats import Verdict
 
 _ARROW = {**{m: "↑" for m in HIGHER_IS_BETTER}, **{m: "↓" for m in LOWER_IS_BETTER}}
 _NAMES = {"tl": "TL", "ne": "NE", "sr": "SR", "osr": "OSR", "spl": "SPL", "ndtw": "nDTW", "sdtw": "SDTW", "cls": "CLS",
           "rgs": "RGS", "rgspl": "RGSPL", "gp": "GP", "det_sr": "Det-SR"}  # fmt: skip
 _STATUS = {"done": "done", "partial": "partial", "failed": "FAILED", "missing": "not run", "paper": "paper only"}
 _VERDICT = {True: "✓ holds", False: "✗ does not hold", None: "? undetermined"}
+_MARK = {"holds": "✓", "contradicted": "✗"}
 _LATEX_ESCAPES = {"&": r"\&", "%": r"\%", "$": r"\$", "#": r"\#", "_": r"\_", "{": r"\{", "}": r"\}",
                   "~": r"\textasciitilde{}", "^": r"\^{}", "\\": r"\textbackslash{}", "±": r"$\pm$",
                   "λ": r"$\lambda$", "↑": r"$\uparrow$", "↓": r"$\downarrow$", "✓": r"\checkmark{}",
@@ -60,6 +68,29 @@ def ours_text(cell: Cell, decimals: int) -> str:
     return {"pending": "not yet available", "absent": "n/a"}.get(cell.status, "–")
 
 
+def verdict_how(v: Verdict) -> str:
+    """Method, seeds and (for an undecided claim) the seeds that would decide it, in words."""
+    parts = [] if v.method == "none" else [v.method, f"{v.n_seeds} seed(s) per row at least"]
+    if v.seeds_to_decide is not None:
+        parts.append(f"~{v.seeds_to_decide} seeds per row would decide it at this variance")
+    if v.note:
+        parts.append(v.note)
+    return "; ".join(parts)
+
+
+def verdict_text(v: Verdict) -> str:
+    mark = _MARK.get(v.verdict, "?")
+    return f"{mark} {v.verdict}"
+
+
+def gap_text(v: Verdict) -> str:
+    if v.gap is None:
+        return "–"
+    if v.interval is None:
+        return f"{v.gap:+.2f} (no interval)"
+    return f"{v.gap:+.2f} [{v.interval[0]:+.2f}, {v.interval[1]:+.2f}]"
+
+
 def paper_text(cell: Cell) -> str:
     return "-" if cell.paper is None else cell.paper.text
 
@@ -69,6 +100,23 @@ def _seeds(rr: RowResult) -> str:
         return ""
     done = ",".join(map(str, rr.seeds_done)) or "none"
     return done if rr.status == "done" else f"{done} of {len(rr.runs)}"
+
+
+def _n(rr: RowResult) -> str:
+    return "" if rr.status == "paper" else str(len(rr.seeds_done))
+
+
+def _cell_text(c: Cell, decimals: int, row_n: int) -> str:
+    own_n = f" [n={c.n}]" if c.status == "ok" and c.n != row_n else ""
+    return f"{ours_text(c, decimals)}{own_n} ({paper_text(c)})"
+
+
+def _versions(table: TableResult) -> list[str]:
+    """The code version(s) the finished runs ran (several only with allow_mixed_versions=true)."""
+    if len(table.versions) <= 1:
+        return [f"code version of the runs: `{v}`" for v in table.versions]
+    listed = "; ".join(f"`{v}`: {', '.join(runs)}" for v, runs in table.versions.items())
+    return [f"**mixed code versions** (allow_mixed_versions=true): {listed}"]
 
 
 def _source(rr: RowResult, table: TableResult) -> str:
@@ -113,13 +161,14 @@ def to_markdown(table: TableResult) -> str:
     for c in cols:
         head.append(f"{c.group if c.group != prev else ''}<br>{metric_name(c.metric)}")
         prev = c.group
-    head += ["status", "seeds", "wall / seed"]
+    head += ["status", "n", "seeds", "wall / seed"]
     lines = [
         f"# {spec.title}",
         "",
         _header(table),
         "",
-        "Cells: **ours** mean ± std over seeds (paper). *Italic*: zero-shot on a task the row did not train on.",
+        "Cells: **ours** mean ± std over the row's n seeds (paper). *Italic*: zero-shot on a task the row did not "
+        "train on.",
         "",
         "| " + " | ".join(head) + " |",
         "|" + "---|" * len(head),
@@ -127,14 +176,19 @@ def to_markdown(table: TableResult) -> str:
     for rr in table.rows:
         cells = []
         for c, d in zip(rr.cells, decimals):
-            text = f"{ours_text(c, d)} ({paper_text(c)})"
+            text = _cell_text(c, d, len(rr.seeds_done))
             cells.append(f"*{text}*" if c.zero_shot else text)
         label = rr.row.label.strip() + _source(rr, table)
         wall = "" if rr.status == "paper" else format_duration(rr.wall_time_s)
-        lines.append("| " + " | ".join([label, *cells, _STATUS[rr.status], _seeds(rr), wall]) + " |")
-    lines += ["", "## Claims of the paper", "", "| claim | ours | paper's numbers |", "|---|---|---|"]
-    for ours, paper in zip(table.claims, table.paper_claims):
-        lines.append(f"| {ours.claim.text} | {_VERDICT[ours.holds]} ({ours.detail}) | {_VERDICT[paper.holds]} |")
+        lines.append("| " + " | ".join([label, *cells, _STATUS[rr.status], _n(rr), _seeds(rr), wall]) + " |")
+    lines += ["", "## Claims of the paper", "",
+              "Verdict: the 95 % interval of the claimed gap (> 0 when the claim holds; the metric's units) excludes "
+              "zero on the claimed side (holds), on the other (contradicted), or not (undecided); method in "
+              "docs/tables.md.", "",
+              "| claim | verdict | gap [95 % interval] | how | paper's numbers |", "|---|---|---|---|---|"]  # fmt: skip
+    for ours, paper, v in zip(table.claims, table.paper_claims, table.verdicts):
+        lines.append(f"| {ours.claim.text} | {verdict_text(v)} | {gap_text(v)} | {verdict_how(v)} | "
+                     f"{_VERDICT[paper.holds]} |")  # fmt: skip
     failures = _failures(table)
     if failures:
         lines += ["", "## Failed runs", ""]
@@ -144,6 +198,7 @@ def to_markdown(table: TableResult) -> str:
     notes = [*spec.notes, *(f"not yet available — `{k}`: {why}" for k, why in pending.items())]
     notes += [f"{rr.row.label.strip()}: {rr.row.note}" for rr in table.rows if rr.row.note]
     notes += _recorded(table)
+    notes += _versions(table)
     if notes:
         lines += ["", "## Notes", "", *(f"- {n}" for n in notes)]
     return "\n".join(lines) + "\n"
@@ -219,6 +274,21 @@ def to_json(table: TableResult) -> dict[str, Any]:
             "note": c.note,
         }
 
+    def claim(o: ClaimResult, p: ClaimResult, v: Verdict) -> dict[str, Any]:
+        return {
+            "text": o.claim.text,
+            "verdict": v.verdict,
+            "gap": v.gap,
+            "interval": None if v.interval is None else list(v.interval),
+            "method": v.method,
+            "n_seeds": v.n_seeds,
+            "seeds_to_decide": v.seeds_to_decide,
+            "verdict_note": v.note,
+            "holds_on_means": o.holds,
+            "detail": o.detail,
+            "holds_on_paper": p.holds,
+        }
+
     return {
         "table": spec.id,
         "title": spec.title,
@@ -236,16 +306,16 @@ def to_json(table: TableResult) -> dict[str, Any]:
                 "source": None if rr.source is None else "/".join(rr.source),
                 "overrides": list(rr.row.overrides),
                 "seeds_done": list(rr.seeds_done),
+                "n": len(rr.seeds_done),
+                "code": {str(r.seed): r.code for r in rr.runs if r.status == "done"},
                 "failures": {str(s): r for s, r in rr.failures.items()},
                 "wall_time_s": rr.wall_time_s,
                 "cells": {c.key: cell(c) for c in rr.cells},
             }
             for rr in table.rows
         ],
-        "claims": [
-            {"text": o.claim.text, "holds": o.holds, "detail": o.detail, "gap": o.gap, "holds_on_paper": p.holds}
-            for o, p in zip(table.claims, table.paper_claims)
-        ],
+        "claims": [claim(o, p, v) for o, p, v in zip(table.claims, table.paper_claims, table.verdicts)],
+        "code_versions": {k: list(v) for k, v in table.versions.items()},
         "notes": list(spec.notes),
     }
 

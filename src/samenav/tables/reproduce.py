@@ -28,7 +28,8 @@ Options (``key=value``): profile, seeds, tables, only (run only these sources, `
 tables still show every row), jobs (parallel subprocesses), timeout_s, force (rerun finished runs), dry_run (print
 the plan), collect_only (render from what exists), launcher, train_overrides (appended to every training command;
 default ``[logger=csv]``, e.g. ``train_overrides=[logger=csv,trainer=gpu]``), train_module (default samenav.train),
-specs_dir, runs_dir, results_dir, import_from.
+specs_dir, runs_dir, results_dir, import_from, allow_mixed_versions (a table refuses runs from different code
+versions unless this is true; it then names them: exit status 2 and nothing written otherwise).
 """
 
 from __future__ import annotations
@@ -53,7 +54,15 @@ from pathlib import Path
 from typing import IO, Any
 
 from samenav.tables import figures
-from samenav.tables.collect import RUN_FILE, TableResult, collect_table, read_run, recorded_runs, run_dir
+from samenav.tables.collect import (
+    RUN_FILE,
+    MixedVersionsError,
+    TableResult,
+    collect_table,
+    read_run,
+    recorded_runs,
+    run_dir,
+)
 from samenav.tables.render import format_duration, to_json_text, to_latex, to_markdown
 from samenav.tables.spec import Row, TableSpec, load_specs, source
 from samenav.train.results import code_version as results_code_version
@@ -72,6 +81,14 @@ _TAIL_LINES = 25
 LAST_CKPT = Path("checkpoints") / "last.ckpt"  # where the trainer keeps the checkpoint `ckpt_path=last` resumes
 
 
+class BadInput(SystemExit):
+    """Input that cannot make a table (one line on stderr, exit status 2, nothing written)."""
+
+    def __init__(self, message: str) -> None:
+        print(message, file=sys.stderr)
+        super().__init__(2)
+
+
 @dataclass(frozen=True)
 class Options:
     """Command-line options of ``reproduce`` (see the module docstring)."""
@@ -85,6 +102,7 @@ class Options:
     force: bool = False
     dry_run: bool = False
     collect_only: bool = False
+    allow_mixed_versions: bool = False  # let a table hold runs from different code versions (it then names them)
     launcher: str = ""
     hydra_launcher: str = ""  # e.g. submitit_slurm: each job becomes a one-job multirun through that launcher
     train_overrides: tuple[str, ...] = ("logger=csv",)  # metrics.json holds the results; no wandb folder per row
@@ -96,7 +114,7 @@ class Options:
 
 
 _LISTS = ("seeds", "tables", "only", "train_overrides")
-_BOOLS = ("force", "dry_run", "collect_only")
+_BOOLS = ("force", "dry_run", "collect_only", "allow_mixed_versions")
 
 
 def split_list(text: str) -> list[str]:
@@ -229,7 +247,8 @@ def plan(specs: dict[str, TableSpec], opts: Options) -> tuple[list[Job], list[Jo
         spec, row = specs[table], specs[table].row(rid)
         for seed in opts.seeds:
             path = run_dir(opts.runs_dir, opts.profile, table, rid, seed).resolve()
-            finished = read_run(path, seed).status == "done"
+            found = read_run(path, seed)
+            finished = found.status == "done" or found.refused  # a refused record is kept to inspect: force=true
             resume = ("ckpt_path=last",) if not opts.force and not finished and (path / LAST_CKPT).is_file() else ()
             overrides = (*row_overrides(spec, row, opts.profile, seed, opts.train_overrides), *resume,
                          *output_overrides(path, opts.hydra_launcher))  # fmt: skip
@@ -469,12 +488,12 @@ def write_index(
         f"{format_duration(elapsed_s)}; the finished runs behind these tables took "
         f"{format_duration(total_run_time(tables))} (sum of their wall times)",
         "",
-        "| table | rows done | failed | not run | claims holding (ours) | wall time of its runs |",
+        "| table | rows done | failed | not run | claims that hold (95 % interval) | wall time of its runs |",
         "|---|---|---|---|---|---|",
     ]
     for t in tables:
         st = [rr.status for rr in t.rows if rr.status != "paper"]
-        held = sum(c.holds is True for c in t.claims)
+        held = sum(v.verdict == "holds" for v in t.verdicts)
         done = st.count("done") + st.count("partial")
         written = (path.parent / f"{t.spec.id}.md").exists()  # a table never rendered for this profile: no link
         title = f"[{t.spec.title}]({t.spec.id}.md)" if written else f"{t.spec.title} (not rendered)"
@@ -524,8 +543,11 @@ def reproduce(opts: Options, log: Callable[[str], None] = print, command: str | 
     if not opts.collect_only and todo:
         summary.ran = run_jobs(todo, opts, log)
     selected = opts.tables or tuple(specs)
-    collected = {t: collect_table(specs[t], opts.runs_dir, opts.profile, opts.seeds, recorded)
-                 for t in paper_order(specs)}  # fmt: skip
+    try:  # every table is collected before any is written: a refused table overwrites nothing
+        collected = {t: collect_table(specs[t], opts.runs_dir, opts.profile, opts.seeds, recorded,
+                                      opts.allow_mixed_versions) for t in paper_order(specs)}  # fmt: skip
+    except MixedVersionsError as e:
+        raise BadInput(f"reproduce: {e}") from e
     kept = {r.path for t in collected.values() for rr in t.rows for r in rr.runs if r.recorded_in}
     if kept:
         log(f"reproduce: {len(kept)} run(s) read from {out_dir}/*.json (their run folders are absent)")
