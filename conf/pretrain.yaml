@@ -52,6 +52,7 @@ proxy:
     og: 1
   mlm_mask_rate: 0.15      # BERT: 15% of word pieces, 80% [MASK] / 10% random / 10% kept
   mrc_mask_rate: 0.15      # DUET's mrc_mask_prob
+  sap_ends: [0.2, 0.4, 0.4]  # SAP walks end at the path end / earlier on the path / off the path (DUET's shares)
 
 optim:                     # DUET / ScaleVLN: AdamW 5e-5, betas (0.9, 0.98), weight decay 0.01, warmup
   lr: 5.0e-5

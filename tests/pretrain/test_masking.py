@@ -8,19 +8,20 @@ import torch
 
 from samenav.agent.expert import IGNORE_INDEX
 from samenav.data.tokenizer import default_tokenizer
-from samenav.pretrain.masking import FIRST_WORD_ID, MASK_ID, mask_tokens, mask_views
+from samenav.pretrain.masking import MASK_ID, RANDOM_TOKENS, mask_tokens, mask_views
 
 
 def test_constants_are_the_tokenizers():
     tok = default_tokenizer()
     assert tok.vocab["[MASK]"] == MASK_ID
-    assert min(i for t, i in tok.vocab.items() if not (t.startswith("[") and t.endswith("]"))) == FIRST_WORD_ID
+    words = {i for t, i in tok.vocab.items() if not (t.startswith("[") and t.endswith("]"))}
+    assert set(range(*RANDOM_TOKENS)) <= words  # replacements are word pieces, never special or unused ids
 
 
 def _batch(b: int = 400, t: int = 40) -> tuple[torch.Tensor, torch.Tensor]:
     rng = np.random.default_rng(0)
     lengths = rng.integers(5, t + 1, size=b)
-    ids = torch.from_numpy(rng.integers(FIRST_WORD_ID, 30522, size=(b, t)))
+    ids = torch.from_numpy(rng.integers(*RANDOM_TOKENS, size=(b, t)))
     mask = torch.arange(t)[None, :] < torch.from_numpy(lengths)[:, None]
     ids[~mask] = 0
     ids[:, 0] = 101
@@ -38,6 +39,8 @@ def test_mlm_rate_rule_and_ignored_positions():
     assert (out[~picked] == ids[~picked]).all()  # nothing else changes
     rate = picked.sum().item() / maskable.sum().item()
     assert 0.14 < rate < 0.17  # 15% (plus the one forced pick of a short sequence that drew none)
+    swapped = picked & (out != MASK_ID) & (out != ids)
+    assert ((out[swapped] >= RANDOM_TOKENS[0]) & (out[swapped] < RANDOM_TOKENS[1])).all()
     masked = (out[picked] == MASK_ID).float().mean().item()
     kept = (out[picked] == ids[picked]).float().mean().item()
     assert 0.77 < masked < 0.83 and 0.08 < kept < 0.12  # 80% [MASK], 10% random (the rest), 10% kept

@@ -33,21 +33,41 @@ def _run(task, model, dm, source, n=6, seed=0, view_classes=None, record=None):
                     graphs=dm.resources.graphs, view_classes=view_classes, record=record), episodes  # fmt: skip
 
 
-def test_sap_labels_are_the_expert_actions_along_the_path(model, world_data):
+def test_sap_labels_are_the_expert_actions(model, world_data):
     record: list[dict] = []
-    result, episodes = _run("sap", model, world_data, "r2r", record=record)
-    seen = 0
+    result, episodes = _run("sap", model, world_data, "r2r", n=16, record=record)
+    kinds = {"end": 0, "on": 0, "off": 0}
     for trace in record:
-        for b, label, vp, local in zip(trace["elems"], trace["labels"], trace["label_vps"], trace["local_labels"]):
-            path = episodes[b].path
-            if trace["step"] == len(path) - 1:
+        step = trace["step"]
+        for b, label, vp, local, route, off in zip(trace["elems"], trace["labels"], trace["label_vps"],
+                                                   trace["local_labels"], trace["routes"], trace["off_path"]):
+            path, graph = episodes[b].path, world_data.resources.graphs[episodes[b].scan]
+            if off:  # walked the shortest way to a viewpoint off the path: the "spl" expert heads for the goal
+                kinds["off"] += 1
+                assert route[0] == path[0] and route[-1] not in path and step == len(route) - 1
+                if path[-1] not in route:
+                    assert label > 0 and graph.distance(vp, path[-1]) < graph.distance(route[-1], path[-1])
+            elif step == len(path) - 1:
+                kinds["end"] += 1
                 assert label == 0 and local == 0  # at the path end the expert stops
             else:
-                assert vp == path[trace["step"] + 1]  # else it heads to the next path viewpoint ...
-                assert local > 0  # ... which is a navigable view of the current panorama
-            seen += 1
-    assert seen == len(episodes) == result.count
+                kinds["on"] += 1
+                assert route == path and vp == path[step + 1]  # the next path viewpoint ...
+                assert local > 0  # ... a navigable view of the current panorama
+    assert sum(kinds.values()) == len(episodes) == result.count and all(kinds.values()), kinds
     assert result.loss.item() > 0 and result.loss.requires_grad
+
+
+def test_sap_end_shares(world_data):
+    from samenav.pretrain.tasks import plan_walks
+
+    episodes = world_data.train_episodes["r2r"] * 10
+    plan = plan_walks("sap", episodes, world_data.resources.graphs, np.random.default_rng(0), (0.2, 0.4, 0.4))
+    last = np.array([len(e.path) - 1 for e in episodes])
+    at_end = (~plan.off_path) & (plan.steps == last)
+    assert 0.35 < plan.off_path.mean() < 0.45 and 0.15 < at_end.mean() < 0.25  # 680 draws: +- 2.5 sd
+    with pytest.raises(ValueError, match="sap_ends"):
+        plan_walks("sap", episodes[:1], world_data.resources.graphs, np.random.default_rng(0), (1, 0))
 
 
 def test_local_labels_map_global_nodes_to_their_views():
@@ -75,11 +95,12 @@ def test_og_label_is_the_target_object(model, world_data):
 def test_mrc_targets_are_the_masked_views_distributions(model, world_data, view_classes_file):
     store = ViewClassStore(view_classes_file)
     record: list[dict] = []
-    result, _ = _run("mrc", model, world_data, "r2r", view_classes=store, record=record)
+    result, episodes = _run("mrc", model, world_data, "r2r", view_classes=store, record=record)
     picked = sum(int(t["picked"].sum()) for t in record)
     assert picked == result.count > 0
     for trace in record:
         assert trace["picked"].any(axis=1).all()  # at least one masked view per panorama
+        assert all(trace["step"] == len(episodes[b].path) - 1 for b in trace["elems"])  # the trajectory's last
         np.testing.assert_allclose(trace["targets"].sum(1), 1.0, atol=1e-5)
     assert result.loss.item() >= 0  # a KL divergence
 

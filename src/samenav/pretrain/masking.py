@@ -1,9 +1,9 @@
 """Input masking of the proxy tasks: BERT's rule for the instruction (MLM), view masking for MRC.
 
 Both follow DUET's pretraining: each real word piece is picked with probability ``rate`` (never [CLS], [SEP] or
-padding); a picked piece becomes [MASK] 80% of the time, a random word piece 10%, itself 10%, and is a label in
-every case. Views are picked with ``rate`` and their image features zeroed. A sequence (panorama) with something
-to pick always gets at least one pick, so no sample of a batch is without a target.
+padding, which DUET may pick); a picked piece becomes [MASK] 80% of the time, a random word piece 10%, itself
+10%, and is a label in every case. Views are picked with ``rate`` and their image features zeroed. A sequence
+(panorama) with something to pick always gets at least one pick, so no sample of a batch is without a target.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ from torch import Tensor
 from samenav.agent.expert import IGNORE_INDEX
 
 MASK_ID = 103  # bert-base-uncased [MASK]
-FIRST_WORD_ID = 999  # bert-base-uncased: ids below are [PAD], [unusedN], [UNK], [CLS], [SEP], [MASK]
+RANDOM_TOKENS = (1996, 29611)  # DUET's range of replacement word pieces in bert-base-uncased (no special, unused)
 
 
 def _ensure_one(picked: np.ndarray, allowed: np.ndarray, rng: np.random.Generator) -> np.ndarray:
@@ -27,7 +27,7 @@ def _ensure_one(picked: np.ndarray, allowed: np.ndarray, rng: np.random.Generato
 
 def mask_tokens(ids: Tensor, mask: Tensor, rate: float, rng: np.random.Generator, *, vocab_size: int,
                 special: tuple[int, ...] = (101, 102), mask_id: int = MASK_ID,
-                first_word_id: int = FIRST_WORD_ID) -> tuple[Tensor, Tensor]:  # fmt: skip
+                random_tokens: tuple[int, int] = RANDOM_TOKENS) -> tuple[Tensor, Tensor]:  # fmt: skip
     """BERT masking of ``ids`` (B, T) where ``mask`` is True. Returns (masked ids, labels: original id at picked
     positions, ``IGNORE_INDEX`` elsewhere)."""
     if not 0.0 < rate < 1.0:
@@ -39,7 +39,8 @@ def mask_tokens(ids: Tensor, mask: Tensor, rate: float, rng: np.random.Generator
     out = np_ids.copy()
     out[picked & (draw < 0.8)] = mask_id
     swap = picked & (draw >= 0.8) & (draw < 0.9)
-    out[swap] = rng.integers(first_word_id, vocab_size, size=int(swap.sum()))
+    low, high = random_tokens[0], min(random_tokens[1], vocab_size)
+    out[swap] = rng.integers(low, high, size=int(swap.sum()))
     labels = np.where(picked, np_ids, IGNORE_INDEX)
     return torch.from_numpy(out).to(ids.device), torch.from_numpy(labels).to(ids.device)
 
@@ -53,4 +54,4 @@ def mask_views(view_mask: Tensor, rate: float, rng: np.random.Generator) -> Tens
     return torch.from_numpy(picked).to(view_mask.device)
 
 
-__all__ = ["FIRST_WORD_ID", "MASK_ID", "mask_tokens", "mask_views"]
+__all__ = ["MASK_ID", "RANDOM_TOKENS", "mask_tokens", "mask_views"]

@@ -11,7 +11,6 @@ and tasks, in percent) picks the best checkpoint.
 from __future__ import annotations
 
 import math
-from collections import defaultdict
 from collections.abc import Mapping
 from typing import Any
 
@@ -19,7 +18,7 @@ import numpy as np
 import torch
 
 from samenav.pretrain.heads import PretrainHeads
-from samenav.pretrain.tasks import check_tasks, draw_task, run_task, tasks_for
+from samenav.pretrain.tasks import SAP_ENDS, check_tasks, draw_task, run_task, tasks_for
 from samenav.train.errors import NonFiniteLossError
 from samenav.train.module import NavLightningModule, _plain, schedule_factor
 
@@ -28,7 +27,7 @@ SCORE_KEY = "heldout/score"
 
 class PretrainLightningModule(NavLightningModule):
     """Args: ``model`` / ``optim`` / ``seed`` / ``init_from`` as for training; ``proxy``: ``tasks`` (mix ratios),
-    ``mlm_mask_rate``, ``mrc_mask_rate``; ``mrc_classes``: the number of MRC classes (None: no MRC)."""
+    ``mlm_mask_rate``, ``mrc_mask_rate``, ``sap_ends``; ``mrc_classes``: the number of MRC classes (None: no MRC)."""
 
     def __init__(self, model: Mapping[str, Any], optim: Mapping[str, Any], proxy: Mapping[str, Any], seed: int = 0,
                  mrc_classes: int | None = None, init_from: str | None = None,
@@ -39,7 +38,8 @@ class PretrainLightningModule(NavLightningModule):
         self.tasks = check_tasks(proxy.get("tasks") or {})
         if "mrc" in self.tasks and not mrc_classes:
             raise ValueError("proxy.tasks has mrc but the data has no view class targets (data.mrc_targets)")
-        self.proxy = {"mlm_mask_rate": 0.15, "mrc_mask_rate": 0.15, **proxy, "tasks": self.tasks}
+        self.proxy = {"mlm_mask_rate": 0.15, "mrc_mask_rate": 0.15, "sap_ends": list(SAP_ENDS), **proxy,
+                      "tasks": self.tasks}
         self.save_hyperparameters({**self.hparams, "proxy": self.proxy, "mrc_classes": mrc_classes})
         m = _plain(model)
         self.heads = PretrainHeads(
@@ -48,7 +48,7 @@ class PretrainLightningModule(NavLightningModule):
             dropout=float(m.get("dropout", 0.1)), attn_dropout=float(m.get("attn_dropout", 0.1)),
             eps=float(m.get("layer_norm_eps", 1e-12)),
         )  # fmt: skip
-        self._heldout: dict[tuple[str, str], list[float]] = defaultdict(lambda: [0.0, 0, 0])
+        self._heldout: dict[tuple[str, str], list[float]] = {}  # (source, task) -> [loss sum, count, correct]
 
     # -- one task on one batch -------------------------------------------------------------------------------
     def _run(self, task: str, batch: list[Any], rng: np.random.Generator) -> Any:
@@ -56,7 +56,8 @@ class PretrainLightningModule(NavLightningModule):
         return run_task(task, self.policy, self.heads, self.resources.env(batch[0].task), batch, rng,
                         graphs=self.resources.graphs, view_classes=dm.view_classes if task == "mrc" else None,
                         mlm_mask_rate=float(self.proxy["mlm_mask_rate"]),
-                        mrc_mask_rate=float(self.proxy["mrc_mask_rate"]))  # fmt: skip
+                        mrc_mask_rate=float(self.proxy["mrc_mask_rate"]),
+                        sap_ends=tuple(self.proxy["sap_ends"]))  # fmt: skip
 
     def batch_tasks(self, batch: list[Any]) -> dict[str, float]:
         have_mrc = self.heads.mrc is not None and self.trainer.datamodule.view_classes is not None
@@ -108,7 +109,7 @@ class PretrainLightningModule(NavLightningModule):
         for k, task in enumerate(sorted(self.batch_tasks(batch))):
             rng = np.random.default_rng([self.seed, dataloader_idx, batch_idx, k, 2])  # the same masks every time
             result = self._run(task, batch, rng)
-            acc = self._heldout[(source, task)]
+            acc = self._heldout.setdefault((source, task), [0.0, 0, 0])
             acc[0] += float(result.loss_sum)
             acc[1] += result.count
             acc[2] += result.correct
@@ -116,10 +117,10 @@ class PretrainLightningModule(NavLightningModule):
     def on_validation_epoch_end(self) -> None:
         if self.trainer.sanity_checking:
             return
-        totals: dict[tuple[str, str], list[float]] = defaultdict(lambda: [0.0, 0, 0])
+        totals: dict[tuple[str, str], list[float]] = {}
         for part in self._gather(dict(self._heldout)):
             for key, (loss, count, correct) in part.items():
-                t = totals[key]
+                t = totals.setdefault(key, [0.0, 0, 0])
                 t[0] += loss
                 t[1] += count
                 t[2] += correct

@@ -28,6 +28,7 @@ from samenav.train.errors import ConfigError, SamenavRunError
 from samenav.train.results import atomic_write_json
 from samenav.train.run import (
     _best_checkpoint,
+    _final_step,
     _instantiate_all,
     check_features,
     instantiate_checked,
@@ -177,9 +178,10 @@ def pretrain(cfg: DictConfig) -> dict[str, Any]:
 
     save_policy(out / POLICY_FILE, module.policy, OmegaConf.to_container(cfg.model, resolve=True), None)
     start = int(load_checkpoint_file(ckpt).get("global_step", 0)) if ckpt is not None else 0
+    global_step = _final_step(trainer, out)  # under ddp_spawn this process never ran a step
     metrics = {k: float(v) for k, v in trainer.callback_metrics.items() if k.startswith("heldout/")}
-    run.update({"status": "done", "global_step": int(trainer.global_step), "train_time_s": train_time,
-                "steps_per_s": (trainer.global_step - start) / train_time if train_time > 0 else None,
+    run.update({"status": "done", "global_step": global_step, "train_time_s": train_time,
+                "steps_per_s": (global_step - start) / train_time if train_time > 0 else None,
                 "policy": str(out / POLICY_FILE), "policy_from": str(best) if best is not None else "final weights",
                 "heldout_metrics": metrics, "wall_time_s": time.time() - started})  # fmt: skip
     atomic_write_json(out / SUMMARY_FILE, run)

@@ -3,15 +3,17 @@
 DUET precomputes each trajectory's map and encodes it in one pass; here the batch walks its reference paths in the
 navigation environment with the graph memory the agent uses, encoding one panorama per step
 (``policy.encode_panorama`` -> ``GraphMemory.update``), so the map, its position features and the expert labels
-are the ones fine-tuning sees. Each element stops at its *readout step* and the task reads the model there:
+are the ones fine-tuning sees. Each element stops at its *readout step* (the end of its walk) and the task
+reads the model there:
 
-* ``sap``: a uniformly drawn step of the path (DUET's single-step action prediction). ``policy.navigate`` gives
-  the global, local and fused logits; the label is the reference-path expert's action (``Expert.follow_path``,
-  the next path viewpoint or stop at the end), the local label the candidate view of that viewpoint; the loss is
-  the sum of the three cross-entropies (DUET).
-* ``mrc``: a drawn step; views of every panorama on the way are masked at ``mrc_mask_rate`` (features zeroed), and
-  the local branch's outputs of the masked views at the readout step predict their class distribution (KL
-  divergence to the target, DUET's MRC-kl).
+* ``sap``: DUET's single-step action prediction. The walk ends at the path end (label: stop), at an earlier path
+  viewpoint (label: the next one, ``Expert.follow_path``) or, having taken the shortest way to a viewpoint off the
+  path, there (label: the "spl" expert's way toward the goal), in the shares ``sap_ends`` (DUET: 0.2 / 0.4 / 0.4).
+  ``policy.navigate`` gives the global, local and fused logits; the local label is the candidate view of the
+  labelled node; the loss is the sum of the three cross-entropies (DUET).
+* ``mrc``: the path end; views of that panorama are masked at ``mrc_mask_rate`` (features zeroed) and the local
+  branch's outputs of the masked views predict their class distribution (KL divergence to the target, DUET's
+  MRC-kl).
 * ``mlm``: the path end, i.e. the whole trajectory's map. Instruction tokens masked by BERT's rule are predicted
   from the text attending to the map nodes through the global layers' cross-attention
   (:meth:`samenav.pretrain.heads.PretrainHeads.lang_to_vision`).
@@ -97,13 +99,49 @@ def select_nav(nav: NavInputs, index: Tensor) -> NavInputs:
                                        if isinstance(getattr(nav, f.name), Tensor)})  # fmt: skip
 
 
-def readout_steps(task: str, episodes: Sequence[Episode], rng: np.random.Generator) -> np.ndarray:
-    """Per element, the path step the task reads the model at (``sap`` / ``mrc``: drawn; ``mlm`` / ``og``: end)."""
-    last = np.array([len(e.path) - 1 for e in episodes], dtype=np.int64)
-    if (last < 0).any():
-        bad = next(e for e, n in zip(episodes, last) if n < 0)
-        raise ValueError(f"{bad.task} episode {bad.instr_id}: pretraining needs a reference path")
-    return rng.integers(0, last + 1) if task in ("sap", "mrc") else last
+SAP_ENDS = (0.2, 0.4, 0.4)  # DUET: the walk ends at the path end / earlier on the path / at a viewpoint off it
+
+
+@dataclass
+class WalkPlan:
+    """Per element: the viewpoints it walks, the step it is read at (the walk's end) and whether it left the path."""
+
+    routes: list[tuple[str, ...]]
+    steps: np.ndarray
+    off_path: np.ndarray
+
+
+def plan_walks(task: str, episodes: Sequence[Episode], graphs: Mapping[str, Any], rng: np.random.Generator,
+               sap_ends: Sequence[float] = SAP_ENDS) -> WalkPlan:  # fmt: skip
+    """Where each element's walk ends. ``mlm`` / ``mrc`` / ``og``: the path end (the whole trajectory). ``sap``
+    (DUET's three cases, drawn with ``sap_ends``): the path end (label: stop); a viewpoint earlier on the path
+    (label: the next path viewpoint); or the shortest way from the start to a viewpoint off the path (label: the
+    "spl" expert's way back toward the goal)."""
+    routes, steps, off = [], [], []
+    ends = np.asarray(sap_ends, dtype=np.float64)
+    if task == "sap" and (len(ends) != 3 or (ends < 0).any() or ends.sum() <= 0):
+        raise ValueError(f"proxy.sap_ends needs three non-negative shares (path end, on the path, off the path), "
+                         f"got {list(sap_ends)}")
+    for e in episodes:
+        if not e.path:
+            raise ValueError(f"{e.task} episode {e.instr_id}: pretraining needs a reference path")
+        last = len(e.path) - 1
+        route, step, away = tuple(e.path), last, False
+        if task == "sap":
+            kind = int(rng.choice(3, p=ends / ends.sum()))
+            if kind == 1 and last > 0:
+                step = int(rng.integers(0, last))
+            elif kind == 2:
+                graph = graphs[e.scan]
+                others = [v for v in graph.viewpoints if v not in set(e.path)]
+                if others:
+                    target = others[int(rng.integers(len(others)))]
+                    route = tuple(graph.shortest_path(e.start_vp, target))
+                    step, away = len(route) - 1, True
+        routes.append(route)
+        steps.append(step)
+        off.append(away)
+    return WalkPlan(routes, np.array(steps, dtype=np.int64), np.array(off, dtype=bool))
 
 
 def local_labels(nav: NavInputs, labels: np.ndarray) -> np.ndarray:
@@ -138,6 +176,7 @@ def run_task(
     view_classes: ViewClassStore | None = None,
     mlm_mask_rate: float = 0.15,
     mrc_mask_rate: float = 0.15,
+    sap_ends: Sequence[float] = SAP_ENDS,
     record: list[dict[str, Any]] | None = None,
 ) -> TaskResult:
     """Walk the batch along its reference paths and compute ``task``'s loss at each element's readout step.
@@ -154,7 +193,8 @@ def run_task(
         raise ValueError("mlm needs the MLM head")
     device = next(policy.parameters()).device
     b_size = len(episodes)
-    steps = readout_steps(task, episodes, rng)
+    plan = plan_walks(task, episodes, graphs, rng, sap_ends)
+    steps, routes = plan.steps, plan.routes
     paths = [e.path for e in episodes]
     scan_graphs = [graphs[e.scan] for e in episodes]
     txt = text_inputs(episodes, device)
@@ -173,12 +213,13 @@ def run_task(
         batch = batch_observations([obs[b] for b in rows.tolist()], device)
         inputs = batch.inputs
         picked = None
-        if task == "mrc":
+        here = np.flatnonzero(steps[rows] == step)
+        if task == "mrc" and len(here):  # DUET masks the views of the panorama it reads (the trajectory's last)
             picked = mask_views(inputs.view_mask, mrc_mask_rate, rng)
+            picked[torch.from_numpy(steps[rows] != step).to(device)] = False
             inputs = dataclasses.replace(inputs, view_feats=inputs.view_feats.masked_fill(picked.unsqueeze(-1), 0.0))
         pano = policy.encode_panorama(inputs)
         memory.update(batch, pano, rows)
-        here = np.flatnonzero(steps[rows] == step)
         if len(here):
             nav_all = memory.nav_inputs(batch, pano, rows)
             index = torch.from_numpy(here).to(device)
@@ -189,7 +230,9 @@ def run_task(
             if task == "sap":
                 active = np.zeros(b_size, dtype=bool)
                 active[elems] = True
-                labels = expert.follow_path(memory, paths, active)[elems]
+                # on the path: the reference-path expert; off it: the "spl" expert toward the goal
+                labels = np.where(plan.off_path[elems], expert.spl(memory, active)[elems],
+                                  expert.follow_path(memory, paths, active)[elems])  # fmt: skip
                 out = policy.navigate(step_text, pano, nav)
                 local = local_labels(nav, labels)
                 loss = _ce_sum(out.global_logits, labels) + _ce_sum(out.local_logits, local) \
@@ -197,7 +240,8 @@ def run_task(
                 valid = labels != IGNORE_INDEX
                 hit = out.fused_logits.detach().argmax(1).cpu().numpy() == labels
                 result.add(loss, int(valid.sum()), int((hit & valid).sum()))
-                trace.update(labels=labels.tolist(), local_labels=local.tolist(),
+                trace.update(labels=labels.tolist(), local_labels=local.tolist(), routes=[routes[b] for b in elems],
+                             off_path=plan.off_path[elems].tolist(),
                              label_vps=[memory.node_vp(b, int(a)) for b, a in zip(elems.tolist(), labels.tolist())])
             elif task == "og":
                 out = policy.navigate(step_text, pano, nav)
@@ -241,9 +285,9 @@ def run_task(
             if record is not None:
                 record.append(trace)
         if step < int(steps.max()):
-            obs = env.step([paths[b][step + 1] if steps[b] > step else None for b in range(b_size)])
+            obs = env.step([routes[b][step + 1] if steps[b] > step else None for b in range(b_size)])
     return result
 
 
-__all__ = ["OBJECT_SOURCES", "PROXY_TASKS", "TaskResult", "check_tasks", "draw_task", "local_labels", "readout_steps",
-           "run_task", "select_nav", "tasks_for"]
+__all__ = ["OBJECT_SOURCES", "PROXY_TASKS", "SAP_ENDS", "TaskResult", "WalkPlan", "check_tasks", "draw_task",
+           "local_labels", "plan_walks", "run_task", "select_nav", "tasks_for"]
