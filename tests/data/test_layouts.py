@@ -196,3 +196,18 @@ def test_check_takes_layout_overrides(worlds: dict[str, Path], tmp_path: Path, c
     assert main([str(root), "layout=duet", "tasks=r2r"]) == 2
     assert "missing   shared                 view features" in capsys.readouterr().out
     assert main([str(root), "layout=duet", "layout.view_features=R2R/features/my_views.hdf5", "tasks=r2r"]) == 0
+
+
+def test_the_embedded_world_is_generated_in_the_layout_asked_for(worlds: dict[str, Path], tmp_path: Path) -> None:
+    from samenav.data.datamodule import ensure_world
+    from samenav.train.errors import DataNotFoundError
+
+    root = ensure_world(tmp_path / "w", "tiny", 0, DataLayout.preset("scalevln", tmp_path / "w"))
+    assert (root / "R2R" / "features" / "clip_vit-b16_mp3d_hm3d_gibson.hdf5").is_file()
+    assert ensure_world(root, "tiny", 0, DataLayout.preset("scalevln", root)) == root  # reused as it is
+    differs = r"name, reverie_obj_features, rxr_en, scalevln, splits, view_features"
+    with pytest.raises(DataNotFoundError, match=rf"written in layout 'scalevln' \(differs from data.layout 'samenav' "
+                                                rf"in {differs}\)"):
+        ensure_world(root, "tiny", 0)
+    with pytest.raises(DataNotFoundError, match=r"layout 'same' \(differs .* in connectivity_dir"):
+        ensure_world(worlds["same"], "tiny", 0, DataLayout.preset("duet", worlds["same"]))

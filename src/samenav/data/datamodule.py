@@ -14,6 +14,7 @@ read features in the training process.
 from __future__ import annotations
 
 import dataclasses
+import json
 import logging
 import os
 import shutil
@@ -149,20 +150,26 @@ def ensure_world(root: Path, preset: str, seed: int, layout: DataLayout | None =
     in another layout is an error too.
     """
     layout = resolve_layout(root, layout)
-    if (root / layout.connectivity_dir).is_dir():
-        from samenav.train.errors import DataNotFoundError
-        from samenav.world.build import MANIFEST, read_manifest, stale_keys
+    from samenav.world.build import MANIFEST
 
-        if (root / MANIFEST).is_file() and (keys := stale_keys(root, preset, seed)):
+    if (root / MANIFEST).is_file() or (root / layout.connectivity_dir).is_dir():
+        from samenav.train.errors import DataNotFoundError
+        from samenav.world.build import read_manifest, stale_keys
+
+        if not (root / MANIFEST).is_file():
+            return root  # a data folder the user put there: the data check names what it lacks
+        if keys := stale_keys(root, preset, seed):
             raise DataNotFoundError(
                 f"{root / MANIFEST}: this world was generated from a different '{preset}' preset or seed (differs "
                 f"in {', '.join(keys[:8])}); move it away to regenerate it, or set data.world_dir=<new folder>"
             )
-        written = read_manifest(root).get("layout", {}).get("name", "samenav") if (root / MANIFEST).is_file() else None
-        if written is not None and written != layout.name:
+        written = read_manifest(root).get("layout") or DataLayout(root).config()  # worlds from before layouts
+        wanted = json.loads(json.dumps(layout.config()))
+        if (diff := sorted(k for k in set(written) | set(wanted) if written.get(k) != wanted.get(k))):
             raise DataNotFoundError(
-                f"{root / MANIFEST}: this world was written in layout '{written}', not '{layout.name}'; set "
-                f"data.world_dir=<new folder> (or data/layout={written})"
+                f"{root / MANIFEST}: this world was written in layout '{written.get('name')}' (differs from "
+                f"data.layout '{layout.name}' in {', '.join(diff)}); set data.world_dir=<new folder> to generate "
+                "one in this layout"
             )
         return root
     from samenav.world import generate
