@@ -1,5 +1,5 @@
-"""The tokenizer must give bert-base-uncased ids exactly (DUET's pre-encoded files use them): against HF's own
-pure-Python BertTokenizer, and against the ids the world's texts had before the ``tokenizers`` library took over."""
+"""The tokenizer must give bert-base-uncased ids exactly (DUET's pre-encoded files use them): against HF's BERT
+tokenizers, and against the ids the world's texts had before the ``tokenizers`` library took over."""
 
 from __future__ import annotations
 
@@ -49,12 +49,18 @@ def tok() -> BertTokenizer:
 
 
 def test_matches_huggingface(tok: BertTokenizer) -> None:
+    """HF's BERT tokenizer (since transformers 5 itself on ``tokenizers``) and its pure-Python one (``BertTokenizer``
+    before 5, ``BertTokenizerLegacy`` since): an implementation that shares no code with ours."""
     transformers = pytest.importorskip("transformers")
-    ref = transformers.BertTokenizer(str(default_vocab_path()), do_lower_case=True)
-    for text in _sentences(300):
-        assert tok.tokenize(text) == ref.tokenize(text), text
-        assert tok.encode(text) == ref.encode(text), text
-        assert tok.encode(text, max_len=12) == ref.encode(text, max_length=12, truncation=True), text
+    vocab = str(default_vocab_path())
+    refs = [cls(vocab, do_lower_case=True) for name in ("BertTokenizer", "BertTokenizerLegacy")
+            if (cls := getattr(transformers, name, None)) is not None]  # fmt: skip
+    for ref in refs:
+        for text in _sentences(300):
+            assert tok.tokenize(text) == ref.tokenize(text), (type(ref).__name__, text)
+            assert tok.encode(text) == ref.encode(text), (type(ref).__name__, text)
+            assert tok.encode(text, max_len=12) == ref.encode(text, max_length=12, truncation=True), text
+    assert any(not hasattr(r, "backend_tokenizer") for r in refs), "no pure-Python reference in this transformers"
 
 
 def test_hand_written(tok: BertTokenizer) -> None:
