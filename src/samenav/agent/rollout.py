@@ -171,6 +171,13 @@ def grounding_loss(obj_logits: Tensor, targets: np.ndarray) -> Tensor:
     return losses.index_add(0, index, F.cross_entropy(obj_logits.index_select(0, index), target, reduction="none"))
 
 
+def _non_finite(episodes: Sequence[Episode], rows: np.ndarray, step: int) -> None:
+    from samenav.train.errors import NonFiniteProbabilityError
+
+    raise NonFiniteProbabilityError("action probabilities", None, None, [episodes[int(b)].instr_id for b in rows],
+                                    f"(navigation step {step})")
+
+
 def rollout(
     policy: Policy,
     env: NavBatchEnv,
@@ -278,18 +285,23 @@ def rollout(
                 if len(draw):  # over the sampled rows' own width: their draws ignore the other rows' padding
                     draw_t = torch.from_numpy(draw).to(device)
                     width = 1 + int(memory.num_nodes[rows[draw]].max())
-                    action[draw_t] = torch.multinomial(probs[draw_t, :width], 1, generator=generator).squeeze(1)
-            packed = [action.float(), probs[:, 0]]
+                    drawn = probs[draw_t, :width]
+                    if bool(drawn.isnan().any()):  # multinomial would fail without naming the episode
+                        _non_finite(episodes, rows[draw[drawn.isnan().any(1).cpu().numpy()]], step)
+                    action[draw_t] = torch.multinomial(drawn, 1, generator=generator).squeeze(1)
+            packed = [action.float(), probs[:, 0], probs.isnan().any(1).float()]
             if out.obj_logits is not None:
                 packed.append(out.obj_logits.detach().argmax(1).float())
             decoded = torch.stack(packed).cpu().numpy()  # the step's one device -> host transfer
+            if decoded[2].any():  # NaN logits (exploded weights): an argmax over them means nothing
+                _non_finite(episodes, rows[decoded[2] > 0], step)
             actions = np.zeros(b_size, dtype=np.int64)
             actions[rows] = decoded[0]
             stop_probs = np.zeros(b_size)
             stop_probs[rows] = decoded[1]
             memory.record_stop(stop_probs, active)
             if out.obj_logits is not None:
-                _record_grounding(grounding, batch, memory, rows, decoded[2])
+                _record_grounding(grounding, batch, memory, rows, decoded[3])
 
             balance.append(out.balance_loss)
             routing.append(_detach(out.routing, rows, b_size))

@@ -55,16 +55,17 @@ class DivergenceError(SamenavRunError):
 
     exit_code = EXIT_DIVERGED
 
-    def __init__(self, what: str, step: int, task: str | None, instr_ids: Sequence[str] = (),
+    def __init__(self, what: str, step: int | None, task: str | None, instr_ids: Sequence[str] = (),
                  detail: str = "") -> None:  # fmt: skip
         ids = list(dict.fromkeys(instr_ids))
         shown = ", ".join(ids[:8]) + (f" ... (+{len(ids) - 8} more)" if len(ids) > 8 else "")
         super().__init__(
-            f"non-finite {what} at global step {step}" + (f", task {task!r}" if task is not None else "")
+            f"non-finite {what}" + (f" at global step {step}" if step is not None else "")
+            + (f", task {task!r}" if task is not None else "")
             + (f", instructions [{shown}]" if ids else "") + (f" {detail}" if detail else "")
             + "; stopping; the last good checkpoint is kept"
         )  # fmt: skip
-        self.what, self.step, self.task, self.instr_ids = what, step, task, ids
+        self.what, self.step, self.task, self.instr_ids, self.detail = what, step, task, ids, detail
 
 
 class NonFiniteLossError(DivergenceError):

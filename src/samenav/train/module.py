@@ -37,7 +37,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from samenav.data.episode import Episode
 from samenav.models.moe import balance_objective
-from samenav.train.errors import NonFiniteLossError
+from samenav.train.errors import NonFiniteGradientError, NonFiniteLossError, NonFiniteProbabilityError
 from samenav.train.evaluate import continuous_world_for, policy_predictions, score_split
 from samenav.train.results import SCORE_METRIC, selection_score
 from samenav.train.routing_stats import RoutingStats
@@ -260,9 +260,14 @@ class NavLightningModule(L.LightningModule):
         n = len(batch)
         groups = [(mode, w) for mode, w in (("teacher", self.algo["teacher_weight"]),
                                             ("sample", self.algo["sample_weight"])) if w > 0]  # fmt: skip
+        instr_ids = [ep.instr_id for ep in batch]
+        self.last_batch = {"step": self.global_step, "task": task, "instr_ids": instr_ids}
         # both DAgger rollouts as one batch of len(groups) * n elements (samenav.agent.rollout)
-        out = rollout(self.policy, env, list(batch) * len(groups), mode=[m for m, _ in groups for _ in batch],
-                      max_steps=budget, graphs=self.resources.graphs)  # fmt: skip
+        try:
+            out = rollout(self.policy, env, list(batch) * len(groups), mode=[m for m, _ in groups for _ in batch],
+                          max_steps=budget, graphs=self.resources.graphs)  # fmt: skip
+        except NonFiniteProbabilityError as err:  # exploded weights: name the training step and task too
+            raise NonFiniteProbabilityError(err.what, self.global_step, task, err.instr_ids, err.detail) from None
         loss = torch.zeros((), device=self.device)
         parts: dict[str, float] = {}
         for i, (mode, weight) in enumerate(groups):
@@ -275,10 +280,10 @@ class NavLightningModule(L.LightningModule):
                                     self.policy.moe_config.balance_reduction)
         loss = loss + self.balance_coef * balance
         parts["balance"] = float(balance.detach())
-        self.last_batch = {"step": self.global_step, "task": task, "parts": parts}
+        self.last_batch["parts"] = parts
         value = float(loss.detach())
         if not math.isfinite(value):  # before backward / the optimizer step: the last checkpoint stays good
-            raise NonFiniteLossError(self.global_step, task, value, parts)
+            raise NonFiniteLossError(self.global_step, task, value, parts, instr_ids)
         self.log("train/loss", loss.detach(), prog_bar=True, batch_size=n)
         self.log("train/lr", self.trainer.optimizers[0].param_groups[0]["lr"], batch_size=n)
         for name, value in parts.items():
@@ -286,6 +291,18 @@ class NavLightningModule(L.LightningModule):
         if task != "mix":
             self.log(f"train/{task}/loss", loss.detach(), batch_size=n)
         return loss
+
+    def on_before_optimizer_step(self, optimizer: torch.optim.Optimizer) -> None:
+        """A finite loss can still give inf / NaN gradients (an overflow in backward); stop before the optimizer
+        (and clipping, which would turn them into NaN weights) touches the weights."""
+        grads = [p.grad for p in self.policy.parameters() if p.grad is not None]
+        if not grads or bool(torch.stack([torch.isfinite(g).all() for g in grads]).all()):  # one host sync
+            return
+        bad = [name for name, p in self.policy.named_parameters()
+               if p.grad is not None and not bool(torch.isfinite(p.grad).all())]  # fmt: skip
+        info = self.last_batch
+        raise NonFiniteGradientError("gradient", self.global_step, info.get("task"), info.get("instr_ids", ()),
+                                     f"({len(bad)} tensors: {', '.join(bad[:3])}{' ...' if len(bad) > 3 else ''})")
 
     def configure_optimizers(self) -> Any:
         opt = self.hparams["optim"]

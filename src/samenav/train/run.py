@@ -258,10 +258,11 @@ def train(cfg: DictConfig) -> dict[str, Any]:
         raise ConfigError(str(err)) from None
 
     lock = RunLock(out) if trainer.is_global_zero else None
-    if lock is not None:  # the folder: writable, ours alone, not a finished run -- then the first write
-        check_writable(out)
+    if lock is not None:  # the folder: ours alone, writable, not a finished run -- then the first write
         lock.acquire()
     try:
+        if lock is not None:
+            check_writable(out)
         return _train_locked(cfg, trainer, module, dm, ckpt, run, started)
     finally:
         if lock is not None:
