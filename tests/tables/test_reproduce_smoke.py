@@ -73,10 +73,11 @@ def test_smoke_tables_from_real_runs(specs: dict[str, TableSpec], tiny_world: Pa
         "profile=smoke", f"specs_dir={specs_dir}", f"runs_dir={runs}", f"results_dir={results}",
         f"train_overrides=[{','.join([*FAST, f'data.root={tiny_world}'])}]",
     ]  # fmt: skip
-    first = _reproduce(*common, "only=[balance/lambda_0_2,moe_routing/same]")
+    first = _reproduce(*common, "seeds=[0,1]", "jobs=2", "only=[balance/lambda_0_2,moe_routing/same]")
     log = first.stdout + first.stderr
     assert first.returncode == 1, log  # a failed job makes the exit status 1 ...
     assert "balance/lambda_0_2/seed0: failed" in log and "moe_routing/same/seed0: done" in log, log  # ... not the rest
+    assert "moe_routing/same/seed1: done" in log, log
 
     out = results / "smoke"
     for sid, spec in specs.items():
@@ -99,11 +100,34 @@ def test_smoke_tables_from_real_runs(specs: dict[str, TableSpec], tiny_world: Pa
         assert (out / f"{sid}.png").exists() == bool(spec.figure_metrics), sid
 
     routing = json.loads((out / "moe_routing.json").read_text())
-    same = next(r for r in routing["rows"] if r["id"] == "same")
+    same = next(r for r in routing["rows"] if r["id"] == "same")  # trained on seeds 0 and 1
     cells = same["cells"]
-    assert all(c["status"] == "ok" and c["n"] == 1 for k, c in cells.items() if k.endswith(("/sr", "/spl", "/tl")))
+    assert all(c["status"] == "ok" and c["n"] == 2 and c["std"] is not None
+               for k, c in cells.items() if k.endswith(("/sr", "/spl", "/tl")))  # fmt: skip
     assert all(c["status"] in ("ok", "absent") for c in cells.values())  # absent: metric not scored for that task
-    assert same["wall_time_s"] > 0 and same["seeds_done"] == [0]
+    assert same["wall_time_s"] > 0 and same["seeds_done"] == [0, 1] and same["n"] == 2
+    assert len(set(same["code"].values())) == 1  # both seeds ran one code version
+    # every claim has a verdict; those needing rows that did not run say which rows, with no interval
+    for claim in routing["claims"]:
+        assert claim["verdict"] in ("holds", "contradicted", "undecided"), claim
+        assert claim["interval"] is None and "no finished run" in claim["verdict_note"], claim
+    md = (out / "moe_routing.md").read_text()
+    assert "| gap [95 % interval] |" in md and "± " in md
+    # the interval tool on the two real runs: seed 0 against seed 1, and the row (both seeds) against seed 0
+    row_dir = runs / "smoke" / "moe_routing" / "same"
+    cmp = subprocess.run([sys.executable, "-m", "samenav.tables.compare", str(row_dir / "seed0"),
+                          str(row_dir / "seed1"), "--task", "r2r", "--task", "objnav", "--n-boot", "300"],
+                         cwd=ROOT, capture_output=True, text=True, timeout=120, check=False)  # fmt: skip
+    assert cmp.returncode == 0, cmp.stderr
+    lines = [ln for ln in cmp.stdout.splitlines() if ln.startswith("val_unseen/")]
+    assert len(lines) == 2 and all("A - B = " in ln and "[" in ln and "(n=1)" in ln for ln in lines), cmp.stdout
+    group = subprocess.run([sys.executable, "-m", "samenav.tables.compare", str(row_dir), str(row_dir / "seed0"),
+                            "--metric", "spl"], cwd=ROOT, capture_output=True, text=True, timeout=120, check=False)
+    assert group.returncode == 0 and "A: 2 run(s), B: 1 run(s)" in group.stdout, group.stderr
+    failed_dir = runs / "smoke" / "balance" / "lambda_0_2" / "seed0"
+    bad = subprocess.run([sys.executable, "-m", "samenav.tables.compare", str(row_dir), str(failed_dir)],
+                         cwd=ROOT, capture_output=True, text=True, timeout=120, check=False)  # fmt: skip
+    assert bad.returncode == 2 and str(failed_dir) in bad.stderr and "Traceback" not in bad.stderr
     balance_js = json.loads((out / "balance.json").read_text())
     failed = next(r for r in balance_js["rows"] if r["id"] == "lambda_0_2")
     assert "no_such_routing" in failed["failures"]["0"]
@@ -115,9 +139,9 @@ def test_smoke_tables_from_real_runs(specs: dict[str, TableSpec], tiny_world: Pa
 
     metrics = runs / "smoke" / "moe_routing" / "same" / "seed0" / "metrics.json"
     stamp = metrics.stat().st_mtime_ns
-    again = _reproduce(*common, "only=[moe_routing/same]", "tables=[moe_routing]", timeout=300)
+    again = _reproduce(*common, "seeds=[0,1]", "only=[moe_routing/same]", "tables=[moe_routing]", timeout=300)
     assert again.returncode == 0, again.stdout + again.stderr
-    assert "0 run(s) to do, 1 reused" in again.stdout and metrics.stat().st_mtime_ns == stamp  # resumable
+    assert "0 run(s) to do, 2 reused" in again.stdout and metrics.stat().st_mtime_ns == stamp  # resumable
     index = (out / "README.md").read_text()  # rewritten by a one-table invocation: every table keeps its line
     assert [t for t in paper_order(specs) if f"]({t}.md)" in index] == paper_order(specs)
     assert index.index("](balance.md)") > index.index("](moe_routing.md)")  # the paper's order: Table 7 after Table 2
