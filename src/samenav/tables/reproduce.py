@@ -250,6 +250,7 @@ def plan(specs: dict[str, TableSpec], opts: Options) -> tuple[list[Job], list[Jo
             found = read_run(path, seed)
             finished = found.status == "done" or found.refused  # a refused record is kept to inspect: force=true
             resume = ("ckpt_path=last",) if not opts.force and not finished and (path / LAST_CKPT).is_file() else ()
+            resume += ("overwrite=true",) if opts.force else ()  # the trainer refuses to replace a run otherwise
             overrides = (*row_overrides(spec, row, opts.profile, seed, opts.train_overrides), *resume,
                          *output_overrides(path, opts.hydra_launcher))  # fmt: skip
             job = Job(spec, row, seed, path, overrides, opts.train_module, multirun=bool(opts.hydra_launcher))
