@@ -74,3 +74,9 @@ callbacks:
   best:
     monitor: heldout/score # mean held-out top-1 accuracy over sources and tasks (percent)
   routing: null            # dense: no routers
+
+hydra:
+  help:
+    header: "usage: python -m samenav.pretrain [GROUP=OPTION ...] [KEY=VALUE ...] [-m] [--cfg job]\n\
+      profile=smoke|quick|full and +experiment=scalevln|duet_reverie pick conf/pretrain/profile and\
+      \ conf/pretrain/experiment (the training groups of those names do not apply); docs/pretraining.md\n"

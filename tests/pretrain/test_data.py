@@ -72,3 +72,16 @@ def test_cli_exits_2_on_an_unknown_source(tiny_world, tmp_path):
     )  # fmt: skip
     assert proc.returncode == 2, proc.stderr[-2000:]
     assert "r2r_ce" in proc.stderr and "valid" in proc.stderr
+
+
+def test_short_group_names_pick_the_pretraining_groups(tiny_world):
+    from samenav.pretrain.config import compose_pretrain_config, expand_overrides
+
+    assert expand_overrides(["profile=smoke", "+experiment=scalevln", "~profile", "data.batch_size=2", "-m"]) == [
+        "pretrain/profile=smoke", "+pretrain/experiment=scalevln", "~pretrain/profile", "data.batch_size=2", "-m"]
+    cfg = compose_pretrain_config(["profile=smoke", "+experiment=scalevln", f"data.root={tiny_world}"])
+    assert cfg.profile_name == "smoke" and cfg.model.hidden_size == 64
+    assert dict(cfg.proxy.tasks) == {"mlm": 1, "mrc": 0, "sap": 1, "og": 0}  # ScaleVLN: MLM + SAP
+    assert dict(cfg.data.sources) == {"scalevln": 1, "r2r": 1, "reverie": 0}
+    quick = compose_pretrain_config([])
+    assert quick.profile_name == "quick" and quick.cache and quick.trainer.devices == 2
