@@ -15,6 +15,8 @@ defaults:
 
 task_name: eval
 seed: 0
+run_name: ${samenav.run_name:${task_name},${seed}}   # eval/s0 (docs/report.md)
+report: true               # write report/index.html (metrics, routing, paths) at the end (samenav.report)
 torch_threads: null         # intra-op CPU threads (null = torch's default); 1 on a busy shared machine
 matmul_precision: highest   # fp32 matmuls in fp32; medium = bf16 products, fp32 sums (CPUs with bf16 units); GPUs: TF32 at high
 policy: checkpoint         # checkpoint | random

@@ -17,6 +17,10 @@ defaults:
 
 task_name: train
 seed: 0
+run_name: ${samenav.run_name:${task_name},${seed}}   # loggers' run name: <experiment>/<row>/s<seed>, train/s0 (docs/report.md)
+run_group: ${samenav.run_group:${task_name}}        # the table or experiment (else the task name)
+run_tags: ${samenav.run_tags:${oc.select:profile_name,null}}   # profile:<profile>, data:<task mixture>
+report: true               # write report/index.html (curves, metrics, routing, paths) at the end (samenav.report)
 torch_threads: null         # intra-op CPU threads (null = torch's default); 1 on a busy shared machine
 matmul_precision: highest   # fp32 matmuls in fp32; medium = bf16 products, fp32 sums (CPUs with bf16 units); GPUs: TF32 at high
 ckpt_path: null            # a .ckpt to resume from, or `last` (this run dir's checkpoints/last.ckpt)

@@ -18,9 +18,13 @@ last:
 routing:
   _target_: samenav.train.callbacks.RoutingStatsLogger
   output_dir: ${paths.output_dir}
-progress:
-  _target_: lightning.pytorch.callbacks.TQDMProgressBar
+progress:   # sized by the budget (max_steps, or max_time with time left); writes progress.json (samenav.report.progress)
+  _target_: samenav.report.progress.BudgetProgressBar
   refresh_rate: 1
+  output_dir: ${paths.output_dir}
+run_config:  # the whole composed config as every logger's hyperparameters (samenav.report.logs)
+  _target_: samenav.report.logs.LogRunConfig
+  output_dir: ${paths.output_dir}
 compute:
   _target_: samenav.train.callbacks.ComputeSettings
   matmul_precision: ${matmul_precision}   # again on every DDP rank (spawned ranks inherit no torch settings)

@@ -91,6 +91,9 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
     run.update({"status": "done", "wall_time_s": time.time() - started, "eval_episodes_per_s": timings})
     path = write_metrics(out / METRICS_FILE, metrics, run)
     log.info("metrics written to %s", path)
+    from samenav.report import write_run_report
+
+    write_run_report(out, bool(cfg.get("report", True)))  # report/index.html: metrics, routing, paths
     return read_metrics(path)
 
 

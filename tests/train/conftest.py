@@ -27,6 +27,7 @@ FAST = [
     "eval_splits=[val_unseen]",
     "eval_max_episodes=3",
     "torch_threads=1",
+    "report=false",  # the run report has its own tests (tests/report)
 ]
 
 
@@ -52,7 +53,7 @@ def eval_cfg(tiny_world: Path) -> Callable[..., DictConfig]:
 
     def make(run_dir: Path, *overrides: str) -> DictConfig:
         base = ["profile=smoke", f"data.root={tiny_world}", "splits=[val_unseen]", "max_episodes=4",
-                "torch_threads=1"]
+                "torch_threads=1", "report=false"]
         return compose_config("eval", [*base, *overrides], run_dir)
 
     return make

@@ -1,14 +1,22 @@
-"""The stats command reports every task near the paper's statistics; the plot command draws a house with a path."""
+"""The stats command reports every task near the paper's statistics; the plot command draws a house with a path and
+overlays a submission's predicted path, refusing one of another split or world."""
 
 from __future__ import annotations
 
+import itertools
+import json
 from pathlib import Path
 
+import matplotlib.pyplot as plt
+import numpy as np
 import pytest
 
+from samenav.data.layout import DataLayout
+from samenav.sim.graph import Connectivity
 from samenav.world import stats
+from samenav.world.build import rebuild_house
+from samenav.world.plot import figure, find_episode, plot
 from samenav.world.plot import main as plot_main
-from samenav.world.plot import plot
 
 
 @pytest.fixture(scope="module")
@@ -49,3 +57,61 @@ def test_plot_draws_a_png(tiny_world: Path, tmp_path: Path, capsys: pytest.Captu
     assert "valid options: scan, instr_id, task, split, preds, out" in capsys.readouterr().err
     assert plot_main([str(tiny_world), "scan=nowhere"]) == 2
     assert "scan 'nowhere' has no connectivity" in capsys.readouterr().err
+
+
+def _segments(lines: list) -> set[tuple[tuple[float, float], tuple[float, float]]]:
+    """The drawn segments of polylines whose runs are separated by NaN rows, as rounded point pairs."""
+    out = set()
+    for line in lines:
+        xy = np.column_stack([line.get_xdata(), line.get_ydata()]).astype(float)
+        for a, b in itertools.pairwise(xy):
+            if not (np.isnan(a).any() or np.isnan(b).any()):
+                out.add((tuple(np.round(a, 6)), tuple(np.round(b, 6))))
+    return out
+
+
+def test_predicted_path_overlay_follows_the_trajectory(tiny_world: Path) -> None:
+    layout = DataLayout(tiny_world)
+    graphs = Connectivity.load(layout.connectivity)
+    ep = find_episode(layout, graphs, "1_0", "r2r", "train")
+    graph = graphs[ep.scan]
+    far = max(graph.viewpoints, key=lambda v: graph.distance(ep.start_vp, v))
+    vps = graph.shortest_path(ep.start_vp, far)
+    vps = [*vps, *reversed(vps[:-1])]  # out and back: every segment drawn, the stop back at the start
+    fig = figure(graph, rebuild_house(tiny_world, ep.scan), ep, vps)
+    drawn = [ln for ax in fig.axes for ln in ax.get_lines() if ln.get_label() == "predicted"]
+    pos = graph.positions[:, :2]
+    want = {(tuple(np.round(pos[graph.index[a]], 6)), tuple(np.round(pos[graph.index[b]], 6)))
+            for a, b in itertools.pairwise(vps)}  # fmt: skip
+    assert drawn and _segments(drawn) == want
+    stops = [c for ax in fig.axes for c in ax.collections if c.get_label() == "stopped"]
+    assert len(stops) == 1 and np.allclose(stops[0].get_offsets()[0], pos[graph.index[vps[-1]]])
+    plt.close(fig)
+
+
+def test_preds_of_another_split_or_world_are_refused(tiny_world: Path, tmp_path: Path,
+                                                     capsys: pytest.CaptureFixture[str]) -> None:  # fmt: skip
+    layout = DataLayout(tiny_world)
+    graphs = Connectivity.load(layout.connectivity)
+    ep = find_episode(layout, graphs, "1_0", "r2r", "train")
+    good = tmp_path / "submit_r2r_train.json"
+    good.write_text(json.dumps([{"instr_id": "1_0", "trajectory": [[ep.start_vp, 0.0, 0.0]]}]))
+    out = tmp_path / "ok.png"
+    assert plot_main([str(tiny_world), "instr_id=1_0", f"preds={good}", f"out={out}"]) == 0 and out.is_file()
+    capsys.readouterr()
+
+    other_split = tmp_path / "submit_r2r_test.json"
+    other_split.write_text(good.read_text())
+    out = tmp_path / "no.png"
+    assert plot_main([str(tiny_world), "instr_id=1_0", "split=train", f"preds={other_split}", f"out={out}"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"error: preds {other_split} is a submission for split test, the episode is in train"]
+    other_world = tmp_path / "mine.json"
+    other_world.write_text(json.dumps([{"instr_id": "1_0", "trajectory": [["elsewhere", 0.0, 0.0]]}]))
+    assert plot_main([str(tiny_world), "instr_id=1_0", "task=r2r", f"preds={other_world}", f"out={out}"]) == 2
+    assert "visits viewpoint 'elsewhere', not in scan" in capsys.readouterr().err
+    not_in = tmp_path / "other.json"
+    not_in.write_text(json.dumps([{"instr_id": "9_9", "trajectory": [[ep.start_vp, 0.0, 0.0]]}]))
+    assert plot_main([str(tiny_world), "instr_id=1_0", "task=r2r", f"preds={not_in}", f"out={out}"]) == 2
+    assert "has no prediction for instr_id '1_0'" in capsys.readouterr().err
+    assert not out.exists()  # nothing drawn

@@ -32,8 +32,11 @@ def wandb_offline() -> bool:
 
 
 def register_resolvers() -> None:
+    from samenav.report.naming import register as register_naming
+
     if not OmegaConf.has_resolver("samenav.wandb_offline"):
         OmegaConf.register_new_resolver("samenav.wandb_offline", wandb_offline)
+    register_naming()  # run_name / run_group / run_tags (conf/train.yaml)
 
 
 def compose_config(

@@ -24,6 +24,7 @@ from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
 from samenav.data.datamodule import NavDataModule
+from samenav.report import write_run_report
 from samenav.train.callbacks import check_checkpoint_order
 from samenav.train.checkpoints import (
     CKPT_DIR,
@@ -338,6 +339,7 @@ def _train_locked(cfg: DictConfig, trainer: L.Trainer, module: NavLightningModul
     run.update({"status": "done", "wall_time_s": time.time() - started})
     write_metrics(metrics_path, metrics, run)
     log.info("metrics written to %s", metrics_path)
+    write_run_report(out, bool(cfg.get("report", True)))  # report/index.html: curves, metrics, routing, paths
     return read_metrics(metrics_path)
 
 

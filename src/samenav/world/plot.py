@@ -126,13 +126,21 @@ def _polyline(pos: np.ndarray, floors: np.ndarray, idx: Sequence[int], level: in
 
 
 def figure(graph: NavGraph, house: House | None, episode: Episode | None, predicted: Sequence[str] | None = None,
-           title: str | None = None) -> Figure:  # fmt: skip
+           title: str | None = None, path_floors_only: bool = False) -> Figure:  # fmt: skip
     """The top-down figure: house, graph, the episode's reference path and, with ``predicted`` viewpoints, the
-    agent's path (one orange line per floor panel, labelled ``predicted``; a cross where it stopped)."""
+    agent's path (one orange line per floor panel, labelled ``predicted``; a cross where it stopped).
+
+    ``path_floors_only`` draws only the floors the paths and goals touch (the report: half the panels of a
+    two-storey house an episode never leaves the ground floor of)."""
     floors = _floors(graph, house)
     levels = sorted(set(floors.tolist()))
-    fig, axes = plt.subplots(1, len(levels), figsize=(7 * len(levels), 6), squeeze=False)
+    if path_floors_only and episode is not None:
+        vps = [*(episode.path or (episode.start_vp,)), *episode.goal_vps, *(predicted or ())]
+        levels = sorted({int(floors[graph.index[v]]) for v in vps if v in graph.index}) or levels
     pos = graph.positions
+    span = np.ptp(pos[:, :2], axis=0) + 2.0  # the house's extent (+ a margin): panels as tall as the house is deep
+    height = float(np.clip(7 * span[1] / max(span[0], 1e-6), 3.0, 9.0)) + 0.8
+    fig, axes = plt.subplots(1, len(levels), figsize=(7 * len(levels), height), squeeze=False, layout="constrained")
     cmap = plt.get_cmap("tab20")
     for ax, level in zip(axes[0], levels):
         if house is not None:
