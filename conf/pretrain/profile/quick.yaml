@@ -1,7 +1,7 @@
 # @package _global_
 # The CPU-sized pretraining every quick table row that asks for the pretrained initialisation starts from: the
 # small world, the tiny model of the quick fine-tuning profile (attention dropout off, as there), a fixed step count
-# sized to about 20 minutes on this 2-core machine, cached under a key of this config (cache: true) so one
+# sized to about 20 minutes on 2 CPU cores, cached under a key of this config (cache: true) so one
 # checkpoint serves every row. Both cores as two data-parallel ranks of 16 episodes, as the quick fine-tuning runs.
 defaults:
   - override /model: tiny
