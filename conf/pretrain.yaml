@@ -15,6 +15,9 @@ defaults:
 
 task_name: pretrain
 seed: 0
+run_name: ${samenav.run_name:${task_name},${seed}}   # loggers' run name, group and tags, as in conf/train.yaml
+run_group: ${samenav.run_group:${task_name}}
+run_tags: ${samenav.run_tags:${oc.select:profile_name,null}}
 torch_threads: null
 matmul_precision: highest
 ckpt_path: null            # a .ckpt to resume from, or `last` (this run dir's checkpoints/last.ckpt)
