@@ -1,7 +1,7 @@
 """``python -m samenav.data.check ROOT [layout=NAME] [tasks=a,b] [splits=x,y] [layout.KEY=VALUE ...]``.
 
-Lists, per task and split, the files of a data root that are found, missing or malformed, so a user learns before
-any training starts (``NavDataModule.setup`` runs the same check for the tasks it needs) which file of a release is
+List, per task and split, the files of a data root that are found, missing or malformed. A user learns before any
+training starts (``NavDataModule.setup`` runs the same check for the tasks it needs) which file of a release is
 absent or in the wrong shape. Cheap on real data: annotation files are read through the task's own reader but only
 their first records; feature files are opened and their keys compared with the scans of the connectivity; the
 graphs are parsed only where a record names them. Exit status 0 when everything asked for is there, 2 otherwise.
