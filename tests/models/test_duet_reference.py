@@ -220,9 +220,22 @@ def test_the_upcycled_moe_policy_computes_duets_function(tmp_path: Path, positio
 
 
 def test_readout_of_every_token_gives_the_same_outputs(tmp_path: Path) -> None:
-    """``policy.readout = False`` computes every token of the last layers, as DUET does; then the branch outputs
-    match DUET's on every valid (unvisited or visited) node too."""
+    """The difference on purpose: by default the last layers skip the rows no head reads (visited nodes, plain
+    views), which come back as zeros where DUET has values (a sample that reads fewer rows than another in the batch
+    computes some of them anyway, correctly). ``policy.readout = False`` computes every token, as DUET does; then
+    the branch outputs match DUET's on every valid position too."""
     policy = converted_policy(tmp_path, [])
+    zero_rows = 0
+    for r in replay(policy):
+        nav_in, duet_nav = r.step["navigation_inputs"], r.step["navigation_outputs"]
+        for ours, duet in zip(r.gmap_embeds[nav_in["gmap_visited_masks"]],
+                              duet_nav["gmap_embeds"][nav_in["gmap_visited_masks"]], strict=True):
+            assert duet.abs().sum() > 0
+            if ours.abs().sum() == 0:
+                zero_rows += 1
+            else:
+                torch.testing.assert_close(ours, duet, atol=ATOL, rtol=0)
+    assert zero_rows > 0
     policy.readout = False
     for r in replay(policy):
         nav_in, duet_nav = r.step["navigation_inputs"], r.step["navigation_outputs"]
