@@ -1,5 +1,6 @@
-# samenav's own layout: what the procedural world writes by default (DUET's folders; CLIP ViT-B/16 feature names as
-# in ScaleVLN; RxR as the raw guide files of the RxR release). Keys: samenav.data.layout.DataLayout; docs/data.md.
+# samenav's own layout: what the procedural world writes by default. DUET's folders and annotation names, its own
+# names for the (CLIP ViT-B/16) feature files, RxR as the RxR release's raw guide files, the augmentation as JSON
+# lines. Keys: samenav.data.layout.DataLayout; docs/data.md.
 name: samenav
 connectivity_dir: R2R/connectivity
 view_features: R2R/features/clip_vit-b16_views.hdf5
