@@ -377,29 +377,41 @@ def run_inprocess(job: Job) -> dict[str, Any]:
     return _record(job, "done", started, rc=0)
 
 
+PROGRESS_EVERY_S = 60.0  # how often a sweep logs its running rows' own progress
+
+
 def run_jobs(jobs: Sequence[Job], opts: Options, log: Callable[[str], None] = print) -> list[dict[str, Any]]:
-    """Run ``jobs`` (``opts.jobs`` at a time for subprocesses), recording each outcome in its ``run.json``."""
+    """Run ``jobs`` (``opts.jobs`` at a time for subprocesses), recording each outcome in its ``run.json``.
+
+    Progress: each row's end says rows done / total and the ETA from the rows done; every ``PROGRESS_EVERY_S``
+    seconds a line gives the running rows' own progress (their ``progress.json``, ``samenav.report.progress``)."""
+    from samenav.report.progress import SweepProgress
+
+    progress = SweepProgress(len(jobs), opts.jobs if opts.launcher != "inprocess" else 1)
 
     def one(i_job: tuple[int, Job]) -> dict[str, Any]:
         i, job = i_job
         log(f"[{i + 1}/{len(jobs)}] {job.name}: {shlex.join(job.overrides)}")
+        progress.start(job.name, job.path)
         record = run_inprocess(job) if opts.launcher == "inprocess" else run_subprocess(job, opts.timeout_s)
+        progress.finish(job.name, record["wall_time_s"])
         _write_record(job, record)
         first = (record.get("reason") or "").splitlines()[:1]
         log(f"[{i + 1}/{len(jobs)}] {job.name}: {record['status']} in {format_duration(record['wall_time_s'])}"
-            + (f" — {first[0]}" if first else ""))  # fmt: skip
+            + (f" — {first[0]}" if first else "") + f"; {progress.summary()}")  # fmt: skip
         return record
 
     try:
-        if opts.jobs <= 1:
-            return [one(x) for x in enumerate(jobs)]
-        with ThreadPoolExecutor(max_workers=opts.jobs) as pool:
-            try:
-                return list(pool.map(one, enumerate(jobs)))
-            except BaseException:
-                pool.shutdown(wait=False, cancel_futures=True)
-                stop_children()  # before leaving the pool, which waits for its threads, which wait for their jobs
-                raise
+        with progress.heartbeat(log, PROGRESS_EVERY_S):
+            if opts.jobs <= 1:
+                return [one(x) for x in enumerate(jobs)]
+            with ThreadPoolExecutor(max_workers=opts.jobs) as pool:
+                try:
+                    return list(pool.map(one, enumerate(jobs)))
+                except BaseException:
+                    pool.shutdown(wait=False, cancel_futures=True)
+                    stop_children()  # before leaving the pool, which waits for its threads, which wait for their jobs
+                    raise
     except BaseException:  # Ctrl-C / SIGTERM: stop the jobs too; finished runs stay, the rest resumes next time
         stop_children()
         raise
@@ -483,7 +495,8 @@ def write_index(
         "",
         f"- command: `{command or 'samenav.tables.reproduce.reproduce(...)'}`",
         f"- seeds: {', '.join(map(str, opts.seeds))}",
-        f"- code: `{code_version()}` (each run's `run.json` records the version it ran)",
+        f"- rendered by code `{code_version()}`; the code versions of the runs are in each table's notes (a table "
+        "refuses runs of different versions unless allow_mixed_versions=true)",
         f"- machine: {machine()}",
         f"- generated {datetime.now(UTC).isoformat(timespec='seconds')}; this invocation took "
         f"{format_duration(elapsed_s)}; the finished runs behind these tables took "
@@ -576,7 +589,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 0
     command = shlex.join(["python", "-m", "samenav.tables.reproduce", *argv])
     signal.signal(signal.SIGTERM, _terminate)  # so a killed sweep stops its training jobs (see run_jobs)
-    summary = reproduce(parse_options(argv), command=command)
+    try:
+        summary = reproduce(parse_options(argv), command=command)
+    except SystemExit as err:  # a bad option or input file: its one-line message, exit 2 (a signal keeps its code)
+        if not isinstance(err.code, str):
+            raise
+        print(f"error: {err.code}", file=sys.stderr)
+        return 2
+    except OSError as err:  # e.g. out_dir / runs_dir not writable
+        print(f"error: reproduce: {err.filename or ''}: {err.strerror or err}", file=sys.stderr)
+        return 2
     return 1 if summary.failed else 0
 
 

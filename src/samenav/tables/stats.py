@@ -210,7 +210,8 @@ def judge(claim: Claim, samples: Mapping[str, RowSamples], rows: tuple[str, ...]
         lo, hi = _seed_interval(claim, usable, involved[1:])
         method, note = "Welch t over seeds (no per-episode results)", ""
     else:
-        return Verdict(NO_EPISODES, gap, None, "none", n_seeds, note="and one seed: no interval")
+        return Verdict(NO_EPISODES, gap, None, "none", n_seeds, note="one seed per row and no per-episode "
+                       "results: no interval")  # fmt: skip
     verdict = _judge(lo, hi)
     more = seeds_to_decide(gap, (lo, hi), n_seeds) if verdict == "undecided" else None
     return Verdict(verdict, gap, (lo, hi), method, n_seeds, more, note)
