@@ -30,13 +30,18 @@ def view_classes_file(tiny_world: Path, tmp_path_factory: pytest.TempPathFactory
 
 
 @pytest.fixture
-def pretrain_cfg(tiny_world: Path, view_classes_file: Path) -> Callable[..., DictConfig]:
+def fast_overrides(tiny_world: Path, view_classes_file: Path) -> list[str]:
+    """The command-line overrides of a fast pretraining run on the tiny world."""
+    return [*FAST, f"data.root={tiny_world}", f"data.mrc_targets={view_classes_file}"]
+
+
+@pytest.fixture
+def pretrain_cfg(fast_overrides: list[str]) -> Callable[..., DictConfig]:
     """``pretrain_cfg(run_dir, *overrides)``: the config of a fast pretraining run on the tiny world."""
     from samenav.pretrain.config import compose_pretrain_config
 
     def make(run_dir: Path, *overrides: str) -> DictConfig:
-        return compose_pretrain_config([*FAST, f"data.root={tiny_world}", f"data.mrc_targets={view_classes_file}",
-                                        *overrides], run_dir)  # fmt: skip
+        return compose_pretrain_config([*fast_overrides, *overrides], run_dir)
 
     return make
 

@@ -129,6 +129,17 @@ def test_a_cached_run_is_reused(pretrain_cfg, tmp_path):
     assert cache_key(other) != first["key"]  # another config: another checkpoint
 
 
+def test_ensure_pretrained_makes_the_checkpoint_once(fast_overrides, tmp_path):
+    from samenav.pretrain.run import ensure_pretrained
+
+    overrides = [*fast_overrides, "cache=true", f"paths.data_dir={tmp_path}", "trainer.max_steps=1",
+                 "trainer.val_check_interval=1"]  # fmt: skip
+    path = ensure_pretrained(overrides)
+    assert path == pretrained_checkpoint(overrides) and path.is_file()
+    stamp = path.stat().st_mtime_ns
+    assert ensure_pretrained(overrides) == path and path.stat().st_mtime_ns == stamp
+
+
 def test_pretrained_checkpoint_names_the_quick_cache(tmp_path):
     path = pretrained_checkpoint(["profile=quick", f"paths.data_dir={tmp_path}"])
     assert path.name == POLICY_FILE and path.parent.parent == tmp_path / "pretrained"

@@ -75,6 +75,17 @@ def pretrained_checkpoint(overrides: Sequence[str] = ("profile=quick",)) -> Path
     return cache_dir(cfg) / POLICY_FILE
 
 
+def ensure_pretrained(overrides: Sequence[str] = ("profile=quick",)) -> Path:
+    """The cached ``policy.pt`` of ``overrides``, pretrained in this process first if it is not there yet: what a
+    table row that starts from the pretrained initialisation passes as ``init_from``."""
+    from samenav.pretrain.config import compose_pretrain_config
+
+    path = pretrained_checkpoint(overrides)
+    if not path.is_file():
+        pretrain(compose_pretrain_config(overrides, path.parent))
+    return path
+
+
 def build_pretrain_module(cfg: DictConfig, mrc_classes: int | None) -> Any:
     from samenav.pretrain.module import PretrainLightningModule
 
@@ -202,4 +213,5 @@ def main(cfg: DictConfig) -> int:
     return 0
 
 
-__all__ = ["POLICY_FILE", "SUMMARY_FILE", "cache_dir", "cache_key", "main", "pretrain", "pretrained_checkpoint"]
+__all__ = ["POLICY_FILE", "SUMMARY_FILE", "cache_dir", "cache_key", "ensure_pretrained", "main", "pretrain",
+           "pretrained_checkpoint"]
