@@ -9,6 +9,7 @@ import pytest
 
 from samenav.eval import evaluate
 from samenav.score import parse_args, score
+from samenav.train.results import EPISODES_FILE, check_episodes, read_episodes
 
 TASKS = ("r2r", "rxr_en", "reverie", "cvdn", "soon", "objnav")
 
@@ -30,6 +31,11 @@ def test_random_policy_on_every_task_matches_the_scoring_command_and_fails(eval_
             assert metrics[f"val_unseen/{task}/{key}"] == pytest.approx(value), (task, key)
     # a random walk must not solve instruction following (the acceptance control is < 15 SR)
     assert metrics["val_unseen/r2r/sr"] < 15 and metrics["val_unseen/reverie/sr"] < 15
+    # every episode's scores beside metrics.json, averaging to its numbers
+    episodes = read_episodes(out / EPISODES_FILE)
+    assert {e["task"] for e in episodes} >= set(TASKS) and {e["split"] for e in episodes} == {"val_unseen"}
+    assert len({(e["task"], e["instr_id"]) for e in episodes}) == len(episodes)
+    check_episodes(episodes, metrics, str(out))
 
 
 def test_random_policy_is_seeded(eval_cfg, tmp_path):
