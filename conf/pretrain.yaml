@@ -22,7 +22,7 @@ torch_threads: null
 matmul_precision: highest
 ckpt_path: null            # a .ckpt to resume from, or `last` (this run dir's checkpoints/last.ckpt)
 init_from: null            # weights to start from (e.g. a converted DUET checkpoint)
-init_source: samenav       # its format: samenav | duet | scalevln | same
+init_source: auto          # its format: auto (read from the file) | samenav | duet | scalevln | same
 cache: false               # true: the run folder is data/pretrained/<profile>-<config key>; a finished one is reused
 
 data:

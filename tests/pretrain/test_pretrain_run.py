@@ -146,3 +146,13 @@ def test_pretrained_checkpoint_names_the_quick_cache(tmp_path):
     assert path.parent.name.startswith("quick-")
     with pytest.raises(ConfigError, match="cache"):
         pretrained_checkpoint(["profile=smoke"])
+
+
+def test_pretraining_can_start_from_a_checkpoint(pretrained, pretrain_cfg, tmp_path):
+    from samenav.pretrain.run import build_pretrain_module
+
+    cfg = pretrain_cfg(tmp_path / "run", f"init_from={pretrained / POLICY_FILE}")
+    module = build_pretrain_module(cfg, mrc_classes=60)
+    saved = torch.load(pretrained / POLICY_FILE, weights_only=False)["state_dict"]
+    assert all(torch.equal(module.policy.state_dict()[k], v) for k, v in saved.items())
+    assert module.heads.mlm is not None and module.heads.mrc is not None  # the heads start fresh

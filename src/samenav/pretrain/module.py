@@ -31,7 +31,7 @@ class PretrainLightningModule(NavLightningModule):
 
     def __init__(self, model: Mapping[str, Any], optim: Mapping[str, Any], proxy: Mapping[str, Any], seed: int = 0,
                  mrc_classes: int | None = None, init_from: str | None = None,
-                 init_source: str = "samenav") -> None:  # fmt: skip
+                 init_source: str = "auto") -> None:  # fmt: skip
         super().__init__(model=model, moe=None, algo={}, optim=optim, tasks={}, seed=seed, init_from=init_from,
                          init_source=init_source)  # fmt: skip
         proxy = _plain(proxy)

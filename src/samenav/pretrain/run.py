@@ -92,7 +92,7 @@ def build_pretrain_module(cfg: DictConfig, mrc_classes: int | None) -> Any:
     try:
         return PretrainLightningModule(model=cfg.model, optim=cfg.optim, proxy=cfg.proxy, seed=int(cfg.seed),
                                        mrc_classes=mrc_classes, init_from=cfg.get("init_from"),
-                                       init_source=str(cfg.get("init_source", "samenav")))  # fmt: skip
+                                       init_source=str(cfg.get("init_source", "auto")))  # fmt: skip
     except (TypeError, ValueError) as err:
         raise ConfigError(f"model/proxy config: {err}") from None
 
