@@ -92,8 +92,9 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
     path = write_metrics(out / METRICS_FILE, metrics, run)
     log.info("metrics written to %s", path)
     from samenav.report import write_run_report
+    from samenav.train.run import resolved_config
 
-    write_run_report(out, bool(cfg.get("report", True)))  # report/index.html: metrics, routing, paths
+    write_run_report(out, bool(cfg.get("report", True)), config=resolved_config(cfg))  # report/index.html
     return read_metrics(path)
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import time
 from datetime import timedelta
 from pathlib import Path
 from types import SimpleNamespace
@@ -45,3 +46,26 @@ def test_sweep_progress_counts_rows_and_estimates_from_the_rows_done(tmp_path: P
     sweep.finish("t/b/seed0", 200.0)
     assert sweep.done == 2 and sweep.eta_s() == 150.0 * 2  # 3 rows left, 2 at a time: 2 rounds of the mean
     assert sweep.summary() == "rows done 2/5, ETA 5m 00s"
+
+
+def test_reproduce_logs_rows_done_the_running_rows_progress_and_an_eta(tmp_path: Path, monkeypatch) -> None:
+    from samenav.tables import reproduce
+
+    def fake_run(job: SimpleNamespace, timeout_s: float | None) -> dict:
+        job.path.mkdir(parents=True, exist_ok=True)
+        (job.path / "progress.json").write_text(json.dumps({"kind": "steps", "step": 5, "max_steps": 10,
+                                                            "eta_s": 30}))  # fmt: skip
+        time.sleep(0.4)
+        return {"status": "done", "wall_time_s": 0.4}
+
+    monkeypatch.setattr(reproduce, "run_subprocess", fake_run)
+    monkeypatch.setattr(reproduce, "PROGRESS_EVERY_S", 0.1)
+    jobs = [SimpleNamespace(name=f"t/{r}/seed0", path=tmp_path / r, overrides=("seed=0",)) for r in ("a", "b")]
+    lines: list[str] = []
+    opts = SimpleNamespace(launcher="subprocess", jobs=1, timeout_s=None)
+    records = reproduce.run_jobs(jobs, opts, log=lines.append)  # type: ignore[arg-type]
+    assert [r["status"] for r in records] == ["done", "done"]
+    assert any(ln.startswith("[1/2] t/a/seed0: done in") and ln.endswith("; rows done 1/2, ETA 0.4 s")
+               for ln in lines), lines  # fmt: skip
+    assert any(ln.endswith("; rows done 2/2, ETA 0.0 s") for ln in lines), lines
+    assert any("rows done 0/2; running t/a/seed0: step 5/10, 30.0 s left" in ln for ln in lines), lines

@@ -98,3 +98,19 @@ def test_cli_bad_input_is_one_line_and_exit_2(tmp_path: Path, capsys: pytest.Cap
     assert report_main([str(tmp_path), "episodes=-1"]) == 2
     assert report_main([str(tmp_path), f"out={tmp_path / 'elsewhere'}"]) == 0
     assert (tmp_path / "elsewhere" / "index.html").is_file()
+
+
+def test_an_evaluation_run_writes_its_report(tiny_world: Path, tmp_path: Path) -> None:
+    from samenav.eval import evaluate
+    from samenav.train.config import compose_config
+
+    out = tmp_path / "eval"
+    cfg = compose_config("eval", ["profile=smoke", f"data.root={tiny_world}", "policy=random", "splits=[val_unseen]",
+                                  "max_episodes=2", "data.val_tasks=[r2r]", "torch_threads=1", "report=true"], out)
+    evaluate(cfg)
+    page = (out / "report" / "index.html").read_text()
+    found = sections(page)
+    assert "eval/s0" in found["summary"] and "val_unseen" in found["metrics"]
+    assert images(found["episodes"]) == ["episode_r2r_0.png", "episode_r2r_1.png"]
+    notes = missing_notes(page)
+    assert any("no training log" in n for n in notes) and any("no routing statistics" in n for n in notes)

@@ -1,4 +1,6 @@
-"""``python -m samenav.report RUN_DIR [data=DIR] [episodes=N] [out=DIR]`` — the run report of a run folder.
+"""``python -m samenav.report RUN_DIR [data=DIR] [episodes=N] [out=DIR]``
+
+A run as one HTML page: curves, metrics, experts, paths.
 
 Writes ``RUN_DIR/report/index.html`` (or ``out=DIR/index.html``) with its PNG figures beside it: training curves,
 validation over steps, final metrics, expert usage and a few episodes per task drawn with their reference and

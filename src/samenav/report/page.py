@@ -211,8 +211,8 @@ def routing_section(run_dir: Path, out: Path) -> Section:
     sec = Section("routing", "Expert usage (MoE routing)")
     path = find_routing_stats(run_dir)
     if path is None:
-        sec.missing(f"no routing statistics ({' / '.join(ROUTING_STATS_FILES)}) in {run_dir}: a dense model, or no "
-                    "evaluation yet")  # fmt: skip
+        sec.missing(f"no routing statistics ({' / '.join(ROUTING_STATS_FILES)}) in {run_dir}: a dense model, the "
+                    "random policy, or no evaluation yet")  # fmt: skip
         return sec
     try:
         stats = load_routing_stats(path)
@@ -321,8 +321,11 @@ def episodes_section(run_dir: Path, out: Path, config: Mapping[str, Any] | None,
 
 # -- the page ----------------------------------------------------------------------------------------------------
 def build_report(run_dir: str | Path, *, data: str | Path | None = None, out_dir: str | Path | None = None,
-                 episodes_per_task: int = EPISODES_PER_TASK) -> Path:  # fmt: skip
+                 episodes_per_task: int = EPISODES_PER_TASK,
+                 config: Mapping[str, Any] | None = None) -> Path:  # fmt: skip
     """Write ``<out_dir or run_dir/report>/index.html`` and its PNGs; returns the page's path.
+
+    ``config`` is the run's resolved config where the folder has no ``config.json`` (an evaluation run passes its own).
 
     Raises ``FileNotFoundError`` only when ``run_dir`` is not a folder; everything else that is missing or
     damaged is said on the page.
@@ -338,9 +341,11 @@ def build_report(run_dir: str | Path, *, data: str | Path | None = None, out_dir
     metrics, metrics_problem = _read_json(run_dir / METRICS_FILE)
     if metrics is not None and not isinstance(metrics, dict):
         metrics, metrics_problem = None, f"{run_dir / METRICS_FILE}: expected a JSON object"
-    config, _ = _read_json(run_dir / CONFIG_FILE)
-    if not isinstance(config, dict):
-        config = (metrics or {}).get("run", {}).get("config") if metrics else None
+    saved, _ = _read_json(run_dir / CONFIG_FILE)
+    if isinstance(saved, dict):
+        config = saved
+    elif config is None and metrics:
+        config = (metrics.get("run") or {}).get("config")
     train, val = training_sections(run_dir, out)
     root = data_root(run_dir, config, Path(data) if data else None)
     sections = [
@@ -366,13 +371,13 @@ def build_report(run_dir: str | Path, *, data: str | Path | None = None, out_dir
     return index
 
 
-def write_run_report(run_dir: str | Path, enabled: bool = True) -> Path | None:
+def write_run_report(run_dir: str | Path, enabled: bool = True, config: Mapping[str, Any] | None = None) -> Path | None:
     """The end-of-run report (training and evaluation call this): a failure to draw it is logged as a warning
     naming the error, never raised, so a finished run's results are not lost to a figure."""
     if not enabled:
         return None
     try:
-        index = build_report(run_dir)
+        index = build_report(run_dir, config=config)
     except Exception as err:  # results are written; say why there is no report
         log.warning("run report not written for %s: %s: %s", run_dir, type(err).__name__, err)
         return None
