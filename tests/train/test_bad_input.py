@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
+from pathlib import Path
+
 import pytest
 
 from samenav.eval import evaluate
@@ -72,3 +76,68 @@ def test_eval_needs_a_checkpoint_or_the_random_policy(eval_cfg, tmp_path):
         evaluate(eval_cfg(tmp_path / "ev"))
     with pytest.raises(SamenavRunError, match="policy must be one of checkpoint, random"):
         evaluate(eval_cfg(tmp_path / "ev", "policy=oracle"))
+
+
+@pytest.mark.parametrize(("override", "message"), [
+    ("moe.top_k=9", r"model/moe/algo config: need 1 <= top_k <= num_experts, got top_k=9, num_experts=8"),
+    ("moe.num_experts=0", r"need 1 <= top_k <= num_experts, got top_k=2, num_experts=0"),
+])  # fmt: skip
+def test_impossible_moe_sizes_are_one_line_config_errors(train_cfg, tmp_path, override, message):
+    with pytest.raises(ConfigError, match=message) as err:
+        train(train_cfg(tmp_path / "run", override))
+    assert err.value.exit_code == 2 and "\n" not in str(err.value)
+    assert not (tmp_path / "run").exists()
+
+
+def test_a_view_feature_missing_for_a_reachable_viewpoint_fails_before_training(train_cfg, tiny_world, tmp_path):
+    """The missing key is the start of a validation episode: before, the run failed at its first validation."""
+    import shutil
+
+    import h5py
+
+    from samenav.train.run import build_datamodule
+
+    world = Path(shutil.copytree(tiny_world, tmp_path / "world"))
+    dm = build_datamodule(train_cfg(tmp_path / "probe", f"data.root={world}"))
+    dm.setup("fit")
+    ep = dm.val_sets[0][2][0]
+    with h5py.File(dm.layout.path("view_features"), "a") as f:
+        del f[f"{ep.scan}_{ep.start_vp}"]
+    out = tmp_path / "run"
+    with pytest.raises(DataNotFoundError, match=rf"no entry for 1 viewpoint\(s\) that episodes can reach: "
+                                                rf"{ep.scan}_{ep.start_vp}"):  # fmt: skip
+        train(train_cfg(out, f"data.root={world}"))
+    assert not out.exists()
+
+
+@pytest.mark.parametrize(("args", "message"), [
+    (["world.houses.train=0"], "error: world option: houses.train must be at least 1"),
+    (["world.camera.feature_dim=abc"], "error: world.camera.feature_dim: Value 'abc' of type 'str' could not be"),
+    (["preset=huge"], "error: unknown world preset 'huge'"),
+])  # fmt: skip
+def test_world_cli_bad_options_are_one_line_and_exit_2(tmp_path, args, message):
+    proc = subprocess.run([sys.executable, "-m", "samenav.world", "preset=tiny", f"out={tmp_path / 'w'}", *args],
+                          capture_output=True, text=True, timeout=300, cwd=tmp_path)  # fmt: skip
+    assert proc.returncode == 2, proc.stderr[-2000:]
+    assert message in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_world_cli_unwritable_output_is_one_line_and_exit_2(tmp_path):
+    (tmp_path / "file").write_text("not a folder")
+    proc = subprocess.run([sys.executable, "-m", "samenav.world", "preset=tiny", f"out={tmp_path / 'file' / 'w'}"],
+                          capture_output=True, text=True, timeout=300, cwd=tmp_path)  # fmt: skip
+    assert proc.returncode == 2, proc.stderr[-2000:]
+    assert f"error: out={tmp_path / 'file' / 'w'}: cannot write the world there" in proc.stderr
+
+
+@pytest.mark.parametrize(("args", "message"), [
+    (["seeds=[]"], "error: reproduce: seeds is empty"),
+    (["tables=[nope]"], "error: reproduce: unknown table(s) ['nope']"),
+    (["colour=red"], "error: reproduce: unknown option(s)"),
+])  # fmt: skip
+def test_tables_entry_point_bad_options_exit_2(tmp_path, capsys, monkeypatch, args, message):
+    from samenav.tables.reproduce import main
+
+    monkeypatch.chdir(tmp_path)
+    assert main([*args, f"runs_dir={tmp_path / 'runs'}", f"results_dir={tmp_path / 'out'}"]) == 2
+    assert message in capsys.readouterr().err

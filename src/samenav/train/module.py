@@ -156,7 +156,16 @@ def budget_used(timer: Timer) -> float:
 
 
 def build_policy(model: Mapping[str, Any], moe: Mapping[str, Any] | None) -> torch.nn.Module:
-    return instantiate(dict(model), moe=None if moe is None else dict(moe), _convert_="all")
+    """The policy of a ``model`` / ``moe`` config; an impossible value (``moe.top_k`` > ``moe.num_experts`` ...)
+    raises the constructor's own ValueError / TypeError, not Hydra's wrapper, so callers report it in one line."""
+    from hydra.errors import InstantiationException
+
+    try:
+        return instantiate(dict(model), moe=None if moe is None else dict(moe), _convert_="all")
+    except InstantiationException as err:
+        if isinstance(err.__cause__, TypeError | ValueError):
+            raise err.__cause__ from None
+        raise
 
 
 def init_policy(policy: torch.nn.Module, path: str, source: str) -> Any:

@@ -111,6 +111,40 @@ def check_features(dm: NavDataModule, model_cfg: Mapping[str, Any]) -> None:
                           f"have {have} columns; set model.img_feat_dim={have}")
 
 
+def check_view_features(dm: NavDataModule, eval_splits: list[str]) -> None:
+    """Every viewpoint an episode of this run can reach (its start's connected component in the scan graph: the
+    training and validation episodes, and those of the final evaluation) has a view-feature entry. Otherwise
+    the first episode that walks there fails, possibly hours in (the first validation of ``full`` is at step
+    1000); here it fails before the first step, with the keys."""
+    from collections import defaultdict
+
+    import numpy as np
+
+    from samenav.train.errors import DataNotFoundError
+
+    episodes = [ep for eps in dm.train_episodes.values() for ep in eps]
+    episodes += [ep for _, _, eps in dm.val_sets for ep in eps]
+    episodes += [ep for task in dm.eval_tasks for split in eval_splits
+                 for ep in dm.episodes(task, split, required=False)]  # fmt: skip
+    starts: dict[str, set[str]] = defaultdict(set)
+    for ep in episodes:
+        starts[ep.scan].add(ep.start_vp)
+    store = dm.resources.views
+    keys = set(store.file.keys())
+    missing: list[str] = []
+    for scan, vps in sorted(starts.items()):
+        graph = dm.resources.graphs[scan]
+        reach = np.zeros(len(graph.viewpoints), dtype=bool)
+        for vp in vps:
+            reach |= np.isfinite(graph.dist[graph.idx(vp)])
+        missing += [f"{scan}_{graph.viewpoints[i]}" for i in np.flatnonzero(reach)
+                    if f"{scan}_{graph.viewpoints[i]}" not in keys]  # fmt: skip
+    if missing:
+        more = f" ... (+{len(missing) - 5} more)" if len(missing) > 5 else ""
+        raise DataNotFoundError(f"view features {store.path}: no entry for {len(missing)} viewpoint(s) that "
+                                f"episodes can reach: {', '.join(missing[:5])}{more}")
+
+
 def build_module(cfg: DictConfig) -> NavLightningModule:
     try:
         return NavLightningModule(
@@ -181,9 +215,12 @@ def check_writable(out: Path) -> None:
 
     for folder in (out, out / CKPT_DIR):
         try:
+            made = not folder.exists()
             folder.mkdir(parents=True, exist_ok=True)
             with tempfile.TemporaryFile(dir=folder):
                 pass
+            if made and folder != out:  # no empty checkpoints/ for a run that writes none (fast_dev_run)
+                folder.rmdir()
         except OSError as err:
             raise RunFolderError(f"run folder {out}: cannot write into {folder} ({err.strerror or err}); "
                                  "choose another with hydra.run.dir=...") from None
@@ -238,6 +275,8 @@ def train(cfg: DictConfig) -> dict[str, Any]:
     dm = build_datamodule(cfg)
     dm.ensure_data()
     check_features(dm, cfg.model)
+    dm.setup("fit")  # the data check and every episode file, read now rather than inside fit
+    check_view_features(dm, list(cfg.eval_splits) if cfg.get("evaluate", True) else [])
     module = build_module(cfg)
     ckpt = resolve_ckpt_path(cfg.get("ckpt_path"), out, run_dir_given(cfg))
     if ckpt is not None:

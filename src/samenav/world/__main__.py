@@ -48,17 +48,32 @@ def check_overrides(args: Sequence[str]) -> list[str]:
 def _run() -> None:
     import hydra
     from omegaconf import DictConfig, OmegaConf
+    from omegaconf.errors import OmegaConfBaseException
 
     from samenav.world.build import generate
     from samenav.world.config import conf_dir
 
     @hydra.main(version_base="1.3", config_path=str(conf_dir()), config_name="world")
     def main(cfg: DictConfig) -> None:
-        overrides = _flatten(OmegaConf.to_container(cfg.world, resolve=True) or {})
-        root = generate(str(cfg.preset), cfg.out, seed=int(cfg.seed), overrides=overrides, layout=str(cfg.layout))
+        try:
+            overrides = _flatten(OmegaConf.to_container(cfg.world, resolve=True) or {})
+            root = generate(str(cfg.preset), cfg.out, seed=int(cfg.seed), overrides=overrides, layout=str(cfg.layout))
+        except OmegaConfBaseException as err:  # a value of the wrong type: name the key (world.houses.train)
+            key, first = getattr(err, "full_key", None), str(err).splitlines()[0]
+            _fail(f"world.{key}: {first}" if key else first)
+        except ValueError as err:  # an impossible value (houses.train=0 ...): the generator names the field
+            _fail(f"world option: {err}")
+        except OSError as err:  # out= a folder that cannot be created or written
+            _fail(f"out={cfg.out}: cannot write the world there ({err.strerror or err})")
         print(f"world {cfg.preset} (seed {cfg.seed}, layout {cfg.layout}) written to {root}")
 
     main()
+
+
+def _fail(message: str) -> None:
+    """One line and exit 2 from inside Hydra's main (which would print a traceback for an exception)."""
+    print(f"error: {message}", file=sys.stderr)
+    sys.exit(2)
 
 
 def _flatten(d: dict, prefix: str = "") -> dict:
