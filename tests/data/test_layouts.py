@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import re
 import shutil
 import subprocess
@@ -125,7 +126,7 @@ def test_training_stops_with_the_check_list(worlds: dict[str, Path], tmp_path: P
     from samenav.train.run import build_datamodule
 
     root = tmp_path / "same"
-    shutil.copytree(worlds["same"], root)
+    shutil.copytree(worlds["same"], root, copy_function=os.symlink)  # links: removing one leaves the world whole
     (root / "SOON" / "train_enc_pseudo_obj_ade30k_label.jsonl").unlink()
     (root / "RXR-EN" / "RXR-EN_val_unseen_enc.json").unlink()
     cfg = compose_config("train", ["profile=smoke", f"data.root={root}", "data/layout=same"], tmp_path / "run")
@@ -190,7 +191,7 @@ def test_real_data_tables_are_the_presets() -> None:
 def test_check_takes_layout_overrides(worlds: dict[str, Path], tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
     """``layout.KEY=VALUE`` on the check's command line, as docs/real-data.md shows it."""
     root = tmp_path / "duet"
-    shutil.copytree(worlds["duet"], root)
+    shutil.copytree(worlds["duet"], root, copy_function=os.symlink)
     views = root / "R2R" / "features"
     (views / "pth_vit_base_patch16_224_imagenet.hdf5").rename(views / "my_views.hdf5")
     assert main([str(root), "layout=duet", "tasks=r2r"]) == 2
