@@ -115,9 +115,10 @@ def test_mlm_predicts_masked_tokens_from_the_trajectory(model, world_data):
         assert all(trace["step"] == len(episodes[b].path) - 1 for b in trace["elems"])
     result.loss.backward()
     assert heads.mlm is not None and heads.mlm.word_embeddings[0] is policy.text_embeddings.word_embeddings  # tied
-    # the text is conditioned on the panoramas: MLM trains the panorama encoder and the global cross-attention
+    # the text is conditioned on the panoramas: MLM trains the panorama encoder and both branches' cross-attention
     assert policy.pano_embeddings.img_linear.weight.grad.abs().sum() > 0
     assert policy.global_branch.layers[0].cross_attn.attn.query.weight.grad.abs().sum() > 0
+    assert policy.local_branch.layers[0].cross_attn.attn.query.weight.grad.abs().sum() > 0
 
 
 def test_task_names_and_mix():

@@ -1,9 +1,10 @@
 """Pretraining-only heads on top of :class:`samenav.models.policy.SAMEPolicy` (the policy itself is unchanged).
 
 * ``MLMHead``: BERT's prediction head (dense, GELU, LayerNorm, decoder tied to the word embeddings + a bias).
-* ``LangToVision``: DUET's ``forward_lang2visn`` path for MLM: the instruction attends to the trajectory's map
-  nodes through each global cross-modal layer's own cross-attention (shared with navigation, so MLM trains it),
-  followed by a text self-attention and FFN that exist only here (DUET's ``lang_self_att`` / ``lang_inter``).
+* ``LangToVisionLayer``: DUET's ``forward_lang2visn`` path for MLM: the instruction attends to the trajectory's
+  map nodes through each global cross-modal layer's own cross-attention, and to the current panorama through each
+  local layer's (shared with navigation, so MLM trains them), each followed by a text self-attention and FFN that
+  exist only here (DUET's ``lang_self_att`` / ``lang_inter``); the two branches' text outputs are summed (DUET).
 * ``RegionClassifier``: DUET's MRC head (Linear, ReLU, LayerNorm, Linear(C)).
 
 SAP and OG use the policy's own heads (global / local / fusion / object), which fine-tuning inherits.
@@ -78,17 +79,27 @@ class PretrainHeads(nn.Module):
             LangToVisionLayer(hidden, num_heads, ffn_size, dropout, attn_dropout, eps)
             for _ in policy.global_branch.layers
         ) if mlm else None  # fmt: skip
+        self.local_lang_layers = nn.ModuleList(
+            LangToVisionLayer(hidden, num_heads, ffn_size, dropout, attn_dropout, eps)
+            for _ in policy.local_branch.layers
+        ) if mlm else None  # fmt: skip
         self.mrc = RegionClassifier(hidden, mrc_classes) if mrc_classes else None
         self.apply(_init_normal)
 
-    def lang_to_vision(self, policy: SAMEPolicy, text: Tensor, text_mask: Tensor, nodes: Tensor,
-                       node_mask: Tensor) -> Tensor:  # fmt: skip
-        """DUET's MLM encoder path: every global layer's cross-attention, each with its own text-side layer; the
-        map nodes (the layers' input) stay fixed, as in DUET."""
-        assert self.lang_layers is not None
-        for layer, lang in zip(policy.global_branch.layers, self.lang_layers):
-            text = lang(text, text_mask, nodes, node_mask, layer.cross_attn)
-        return text
+    def lang_to_vision(self, policy: SAMEPolicy, text: Tensor, text_mask: Tensor, nodes: Tensor, node_mask: Tensor,
+                       views: Tensor, view_mask: Tensor) -> Tensor:  # fmt: skip
+        """DUET's MLM encoder path: the text through every global layer's cross-attention to the map ``nodes`` and,
+        separately, every local layer's to the panorama ``views`` (each with its own text-side layer; the visual
+        inputs stay fixed, as in DUET), summed."""
+        assert self.lang_layers is not None and self.local_lang_layers is not None
+        out = []
+        for branch, langs, ctx, ctx_mask in ((policy.global_branch, self.lang_layers, nodes, node_mask),
+                                             (policy.local_branch, self.local_lang_layers, views, view_mask)):
+            x = text
+            for layer, lang in zip(branch.layers, langs):
+                x = lang(x, text_mask, ctx, ctx_mask, layer.cross_attn)
+            out.append(x)
+        return out[0] + out[1]
 
 
 def _init_normal(module: nn.Module) -> None:

@@ -15,8 +15,8 @@ reads the model there:
   branch's outputs of the masked views predict their class distribution (KL divergence to the target, DUET's
   MRC-kl).
 * ``mlm``: the path end, i.e. the whole trajectory's map. Instruction tokens masked by BERT's rule are predicted
-  from the text attending to the map nodes through the global layers' cross-attention
-  (:meth:`samenav.pretrain.heads.PretrainHeads.lang_to_vision`).
+  from the text attending to the map nodes through the global layers' cross-attention and to the last panorama
+  through the local layers' (:meth:`samenav.pretrain.heads.PretrainHeads.lang_to_vision`).
 * ``og``: the path end (REVERIE / SOON); the policy's grounding head scores the objects there, the label is the
   target object (steps where it is not in view carry no label).
 """
@@ -272,9 +272,11 @@ def run_task(
                 trace.update(picked=chosen.cpu().numpy(), targets=target.cpu().numpy())
             else:  # mlm
                 assert text_labels is not None and heads.mlm is not None
-                gb = policy.global_branch
+                gb, lb = policy.global_branch, policy.local_branch
                 nodes = nav.gmap_embeds + gb.step_embeddings(nav.gmap_step_ids) + gb.pos_embeddings(nav.gmap_pos_fts)
-                hidden = heads.lang_to_vision(policy, step_text.embeds, step_text.mask, nodes, nav.gmap_mask)
+                views = nav.local_embeds + lb.pos_embeddings(nav.local_pos_fts)
+                hidden = heads.lang_to_vision(policy, step_text.embeds, step_text.mask, nodes, nav.gmap_mask, views,
+                                              nav.local_mask)  # fmt: skip
                 labels_t = text_labels[torch.from_numpy(elems).to(device)]
                 where = labels_t != IGNORE_INDEX
                 logits = heads.mlm(hidden[where])
