@@ -67,7 +67,9 @@ class Section:
         self.parts.append(f'<p class="missing">{html.escape(text)}</p>')
 
     def image(self, path: Path, alt: str) -> None:
-        self.parts.append(f'<img class="figure" src="{html.escape(path.name)}" alt="{html.escape(alt)}">')
+        """A figure beside the page, by its relative name; a click opens it at full size."""
+        src = html.escape(path.name)
+        self.parts.append(f'<a href="{src}"><img class="figure" src="{src}" alt="{html.escape(alt)}"></a>')
 
     def render(self) -> str:
         body = "\n".join(self.parts)
