@@ -141,3 +141,42 @@ def test_tables_entry_point_bad_options_exit_2(tmp_path, capsys, monkeypatch, ar
     monkeypatch.chdir(tmp_path)
     assert main([*args, f"runs_dir={tmp_path / 'runs'}", f"results_dir={tmp_path / 'out'}"]) == 2
     assert message in capsys.readouterr().err
+
+
+# -- scoring: malformed trajectory entries are named; one DTW per episode -------------------------------------
+def _two_node_graph():
+    import numpy as np
+
+    from samenav.sim.graph import NavGraph
+
+    return NavGraph("s", ["a", "b"], np.zeros((2, 3)), np.array([[0, 1], [1, 0]], dtype=bool))
+
+
+@pytest.mark.parametrize(("entry", "message"), [
+    (["a", "north", 0.0], r"step 0: expected \[viewpoint, heading, elevation\] with numbers"),
+    (["a", 0.0], r"step 0: expected \[viewpoint, heading, elevation\] with numbers"),
+    (["a", True, 0.0], r"with numbers for heading and elevation"),
+    (["a", float("nan"), 0.0], r"step 0: heading and elevation must be finite numbers"),
+])  # fmt: skip
+def test_a_trajectory_entry_that_is_not_viewpoint_heading_elevation_is_named(entry, message):
+    from samenav.sim.env import TrajectoryError, validate_trajectory
+
+    graph = _two_node_graph()
+    assert validate_trajectory(graph, [["a", 0.0, 0.0], ["b", 1.5, -0.5]]) == ["a", "b"]
+    with pytest.raises(TrajectoryError, match=message):
+        validate_trajectory(graph, [entry, ["b", 0.0, 0.0]])
+
+
+@pytest.mark.parametrize("task", ["r2r", "reverie"])
+def test_ndtw_and_sdtw_cost_one_dtw_per_episode(task, monkeypatch):
+    import samenav.metrics.navigation as nav
+    from samenav.data.episode import Episode
+    from samenav.metrics.evaluate import score_episode
+
+    calls = []
+    real = nav.dtw
+    monkeypatch.setattr(nav, "dtw", lambda *a: calls.append(a) or real(*a))
+    ep = Episode(task=task, instr_id="p_0", scan="s", start_vp="a", heading=0.0, instruction="go",
+                 instr_encoding=(1,), path=("a", "b"), goal_vps=("b",), obj_id="1" if task == "reverie" else None)
+    scores = score_episode(task, ep, ["a", "b"], _two_node_graph())
+    assert len(calls) == 1 and scores["sdtw"] == scores["ndtw"] * scores["sr"]

@@ -228,8 +228,8 @@ def _nav_task(graph: NavGraph, ep: Episode, path: list[str], goals: list[str], m
     }
     if dtw:
         ref = _reference(ep)
-        scores["ndtw"] = nav.ndtw(graph, path, ref)
-        scores["sdtw"] = nav.sdtw(graph, path, ref, succeeded=sr)
+        scores["ndtw"] = ndtw = nav.ndtw(graph, path, ref)
+        scores["sdtw"] = float(sr) * ndtw  # SDTW = success x nDTW: one DTW per episode, not two
         scores["cls"] = nav.cls(graph, path, ref)
     return scores
 
@@ -275,14 +275,15 @@ def score_episode(
         sr = nav.goal_reached(path, goals)
         rgs = pred_obj_id is not None and ep.obj_id is not None and pred_obj_id == str(ep.obj_id)
         ref = _reference(ep)
+        ndtw = nav.ndtw(graph, path, ref)  # once: SDTW = success x nDTW
         return {
             "tl": tl,
             "ne": nav.distance_to_goal(graph, path[-1], ref[-1]),
             "sr": float(sr),
             "osr": float(nav.goal_visited(path, goals)),
             "spl": nav.spl(sr, tl, length),
-            "ndtw": nav.ndtw(graph, path, ref),
-            "sdtw": nav.sdtw(graph, path, ref, succeeded=sr),
+            "ndtw": ndtw,
+            "sdtw": float(sr) * ndtw,
             "cls": nav.cls(graph, path, ref),
             "rgs": float(rgs),
             "rgspl": nav.spl(rgs, tl, length),

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import functools
 import itertools
+import math
 from collections import OrderedDict
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -121,6 +122,12 @@ def validate_trajectory(graph: NavGraph, trajectory: Sequence[Any], start: str |
         elif isinstance(entry, list | tuple) and all(isinstance(x, str) for x in entry):
             path.extend(entry)  # a DUET segment (possibly empty: the reference's sum(path, []) skips it)
         elif isinstance(entry, list | tuple) and entry and isinstance(entry[0], str):
+            angles = entry[1:]
+            if len(angles) != 2 or not all(isinstance(a, int | float) and not isinstance(a, bool) for a in angles):
+                raise TrajectoryError(f"step {step}: expected [viewpoint, heading, elevation] with numbers for "
+                                      f"heading and elevation, got {entry!r}")  # fmt: skip
+            if not all(math.isfinite(a) for a in angles):
+                raise TrajectoryError(f"step {step}: heading and elevation must be finite numbers, got {entry!r}")
             path.append(entry[0])
         else:
             raise TrajectoryError(f"step {step}: expected [viewpoint, heading, elevation], got {entry!r}")
