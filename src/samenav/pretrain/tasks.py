@@ -188,8 +188,8 @@ def run_task(
     if task not in PROXY_TASKS:
         raise ValueError(f"unknown proxy task {task!r}; valid tasks: {', '.join(PROXY_TASKS)}")
     if task == "mrc" and (view_classes is None or heads.mrc is None):
-        raise ValueError("mrc needs view class targets (proxy.mrc_targets) and an MRC head")
-    if task == "mlm" and (heads.mlm is None or heads.lang_layers is None):
+        raise ValueError("mrc needs view class targets (data.mrc_targets) and an MRC head")
+    if task == "mlm" and (heads.mlm is None or heads.lang_layers is None or heads.local_lang_layers is None):
         raise ValueError("mlm needs the MLM head")
     device = next(policy.parameters()).device
     b_size = len(episodes)
