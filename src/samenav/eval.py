@@ -63,7 +63,14 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
     """Evaluate as configured; returns what ``metrics.json`` holds."""
     from samenav.train.evaluate import evaluate_policy
     from samenav.train.results import read_metrics, write_metrics
-    from samenav.train.run import METRICS_FILE, build_datamodule, check_features, run_record, set_compute
+    from samenav.train.run import (
+        METRICS_FILE,
+        build_datamodule,
+        check_features,
+        check_writable,
+        run_record,
+        set_compute,
+    )
 
     started = time.time()
     if cfg.policy not in POLICIES:
@@ -84,6 +91,7 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
         device = ("cuda" if torch.cuda.is_available() else "cpu") if device == "auto" else device
         policy = policy.to(torch.device(device))
     run["policy"] = str(cfg.policy)
+    check_writable(out, ("submissions",))  # before the evaluation, not after it
     timings: dict[str, float] = {}
     metrics = evaluate_policy(policy, dm, splits=list(cfg.splits), batch_size=int(cfg.batch_size), task_cfg=cfg.task,
                               out_dir=out, timings=timings, max_episodes=cfg.get("max_episodes"),

@@ -8,7 +8,7 @@ MOMENT (the process sends itself SIGKILL unless it says SIGTERM; ``none``: no fa
 * ``checkpoint_write``: while ``last.ckpt`` of step STEP is being written (half of its bytes on disk);
 * ``best_write``: the same for ``best.ckpt``;
 * ``final_eval``: during the final evaluation, after its first split;
-* ``sigterm_step`` / ``sigterm_validation``: SIGTERM at those moments (the run saves and exits 143).
+* ``sigterm_step`` / ``sigterm_validation`` / ``sigterm_final_eval``: SIGTERM at those moments.
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ from typing import Any
 import lightning as L
 
 MOMENTS = ("none", "train_step", "validation", "checkpoint_write", "best_write", "final_eval", "sigterm_step",
-           "sigterm_validation")  # fmt: skip
+           "sigterm_validation", "sigterm_final_eval")  # fmt: skip
 
 
 def die(sig: int = signal.SIGKILL) -> None:
@@ -80,10 +80,11 @@ def install_write_and_eval_faults(moment: str, step: int) -> None:
 
     def evaluate_policy(*args: Any, splits: list[str], **kwargs: Any) -> Any:
         real_eval(*args, splits=splits[:1], **kwargs)
-        die()
+        die(signal.SIGTERM if moment == "sigterm_final_eval" else signal.SIGKILL)
+        return real_eval(*args, splits=splits, **kwargs)  # only if the signal did not end the process
 
     checkpoints.write_atomically = write_atomically
-    if moment == "final_eval":
+    if moment in ("final_eval", "sigterm_final_eval"):
         run.evaluate_policy = evaluate_policy
 
 

@@ -180,3 +180,11 @@ def test_ndtw_and_sdtw_cost_one_dtw_per_episode(task, monkeypatch):
                  instr_encoding=(1,), path=("a", "b"), goal_vps=("b",), obj_id="1" if task == "reverie" else None)
     scores = score_episode(task, ep, ["a", "b"], _two_node_graph())
     assert len(calls) == 1 and scores["sdtw"] == scores["ndtw"] * scores["sr"]
+
+
+def test_eval_into_an_unwritable_folder_fails_before_evaluating(eval_cfg, tmp_path):
+    from samenav.train.errors import RunFolderError
+
+    (tmp_path / "file").write_text("not a folder")
+    with pytest.raises(RunFolderError, match=r"cannot write into .*file/ev"):
+        evaluate(eval_cfg(tmp_path / "file" / "ev", "policy=random"))

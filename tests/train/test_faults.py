@@ -66,6 +66,7 @@ CASES = [
     ("final_eval", 0, SIGKILLED, 8),
     ("sigterm_step", 3, SIGTERM_EXIT, 3),
     ("sigterm_validation", 4, SIGTERM_EXIT, 2),  # Lightning stops the validation half done: it must run again
+    ("sigterm_final_eval", 0, -15, 8),  # after fit the default handler is back: the process ends at once
 ]
 
 

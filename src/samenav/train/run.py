@@ -14,7 +14,7 @@ import logging
 import shutil
 import sys
 import time
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -208,12 +208,12 @@ def run_dir_given(cfg: DictConfig) -> bool:
     return bool((keys | {"paths.output_dir"}) & set(given))
 
 
-def check_writable(out: Path) -> None:
-    """The run folder and its ``checkpoints/`` take files (a probe written and removed), or one line saying which
-    does not: a run that cannot save would otherwise train for hours and keep nothing."""
+def check_writable(out: Path, subfolders: Sequence[str] = (CKPT_DIR,)) -> None:
+    """The run folder and its ``subfolders`` take files (a probe written and removed), or one line saying which
+    does not: a run that cannot save would otherwise train (or evaluate) for hours and keep nothing."""
     import tempfile
 
-    for folder in (out, out / CKPT_DIR):
+    for folder in (out, *(out / name for name in subfolders)):
         try:
             made = not folder.exists()
             folder.mkdir(parents=True, exist_ok=True)
