@@ -25,7 +25,7 @@ LINK = re.compile(r"(?<!!)\[[^\]\n]*\]\(([^)\s]+)\)")
 DOCS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
 # Pages being written alongside this change; a link to one of them may be dangling until it lands (checked once it
 # exists). Empty this set when they are all in.
-PENDING = {"docs/runs.md"}
+PENDING: set[str] = set()
 
 
 def _text_files() -> list[Path]:
