@@ -23,9 +23,6 @@ SKIPPED_DIRS = {"__pycache__", "results"}  # results: machine-written benchmark 
 OUTSIDE = re.compile(r"REFERENCE\.md|REFERENCE\s*§|DESIGN\.md|\.\./shared|/shared/(?:REFERENCE|DESIGN|paper)")
 LINK = re.compile(r"(?<!!)\[[^\]\n]*\]\(([^)\s]+)\)")
 DOCS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
-# Pages being written alongside this change; a link to one of them may be dangling until it lands (checked once it
-# exists). Empty this set when they are all in.
-PENDING: set[str] = set()
 
 
 def _text_files() -> list[Path]:
@@ -88,8 +85,7 @@ def broken_links(md: Path) -> list[str]:
         dest = (md.parent / path).resolve() if path else md
         rel = os.path.relpath(dest, ROOT)
         if not dest.exists():
-            if rel not in PENDING:
-                broken.append(f"{target} (no such file)")
+            broken.append(f"{target} (no such file)")
         elif anchor and dest.suffix == ".md" and anchor not in _anchors(dest):
             broken.append(f"{target} (no heading #{anchor} in {rel})")
     return broken
