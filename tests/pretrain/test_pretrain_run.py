@@ -25,6 +25,7 @@ def weights(path: Path) -> dict[str, torch.Tensor]:
     return torch.load(path, weights_only=False)["state_dict"]
 
 
+@pytest.mark.slow
 def test_pretrain_writes_a_policy_checkpoint_that_fine_tuning_starts_from(pretrained, tiny_world, tmp_path):
     from samenav.pretrain.run import SUMMARY_FILE
     from samenav.train.module import NavLightningModule
