@@ -63,7 +63,7 @@ class DivergenceError(SamenavRunError):
             f"non-finite {what}" + (f" at global step {step}" if step is not None else "")
             + (f", task {task!r}" if task is not None else "")
             + (f", instructions [{shown}]" if ids else "") + (f" {detail}" if detail else "")
-            + "; stopping; the last good checkpoint is kept"
+            + "; stopped before this step's update; no checkpoint is written from here on"
         )  # fmt: skip
         self.what, self.step, self.task, self.instr_ids, self.detail = what, step, task, ids, detail
 
