@@ -30,6 +30,7 @@ FAST = [
     "data.val_max_episodes=2",
     "eval_splits=[val_unseen]",
     "++eval_max_episodes=4",
+    "report=false",  # each row's run report has its own tests (tests/report)
 ]
 
 

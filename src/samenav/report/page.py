@@ -121,6 +121,7 @@ def summary_section(run_dir: Path, metrics: Mapping[str, Any] | None, config: Ma
         ("training time", format_duration(run.get("train_time_s")) if run.get("train_time_s") is not None else None),
         ("wall time", format_duration(run.get("wall_time_s")) if run.get("wall_time_s") is not None else None),
         ("evaluated checkpoint", run.get("eval_checkpoint") or run.get("ckpt")),
+        ("code", code.get("version") if isinstance(code := run.get("code"), Mapping) else code),
         ("policy", run.get("policy")),
         ("error", run.get("error")),
     ]
