@@ -380,9 +380,6 @@ def run_inprocess(job: Job) -> dict[str, Any]:
 PROGRESS_EVERY_S = 60.0  # how often a sweep logs its running rows' own progress
 
 
-PROGRESS_EVERY_S = 60.0  # how often a sweep logs its running rows' own progress
-
-
 def run_jobs(jobs: Sequence[Job], opts: Options, log: Callable[[str], None] = print) -> list[dict[str, Any]]:
     """Run ``jobs`` (``opts.jobs`` at a time for subprocesses), recording each outcome in its ``run.json``.
 
