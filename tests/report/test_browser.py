@@ -7,9 +7,9 @@ import shutil
 import subprocess
 from pathlib import Path
 
+import matplotlib.image as mpimg
 import numpy as np
 import pytest
-from PIL import Image
 
 CHROMIUM = shutil.which("chromium") or ("/usr/bin/chromium" if Path("/usr/bin/chromium").is_file() else None)
 pytestmark = [pytest.mark.browser, pytest.mark.skipif(CHROMIUM is None, reason="no chromium installed")]
@@ -24,7 +24,12 @@ def screenshot(page: Path, out: Path) -> np.ndarray:
            f"--user-data-dir={out.parent / (out.stem + '-profile')}", f"--screenshot={out}",
            f"--window-size={WIDTH},{HEIGHT}", page.resolve().as_uri()]  # fmt: skip
     subprocess.run(cmd, check=True, capture_output=True, timeout=120)
-    return np.asarray(Image.open(out).convert("L"))
+    return grey_levels(out)
+
+
+def grey_levels(png: Path) -> np.ndarray:
+    """A PNG as grey levels 0-255 (matplotlib reads PNGs as floats in [0, 1])."""
+    return mpimg.imread(png)[..., :3].mean(axis=-1) * 255
 
 
 def inked(grey: np.ndarray) -> float:
@@ -42,9 +47,8 @@ def test_the_report_renders_with_its_figures(finished_run: Path, tmp_path: Path)
     pngs = sorted(blank.glob("*.png"))
     assert pngs
     for png in pngs:
-        with Image.open(png) as im:
-            size = im.size
-        Image.new("RGB", size, "white").save(png)
+        height, width = mpimg.imread(png).shape[:2]
+        mpimg.imsave(png, np.ones((height, width, 3)))
 
     shot = screenshot(report / "index.html", tmp_path / "page.png")
     bare = screenshot(blank / "index.html", tmp_path / "bare.png")

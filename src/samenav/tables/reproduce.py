@@ -588,7 +588,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"usage: python -m samenav.tables.reproduce [KEY=VALUE ...]\n\n{__doc__.strip()}")
         return 0
     command = shlex.join(["python", "-m", "samenav.tables.reproduce", *argv])
-    signal.signal(signal.SIGTERM, _terminate)  # so a killed sweep stops its training jobs (see run_jobs)
+    previous = signal.signal(signal.SIGTERM, _terminate)  # a killed sweep stops its training jobs (see run_jobs)
     try:
         summary = reproduce(parse_options(argv), command=command)
     except SystemExit as err:  # a bad option or input file: its one-line message, exit 2 (a signal keeps its code)
@@ -599,6 +599,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except OSError as err:  # e.g. out_dir / runs_dir not writable
         print(f"error: reproduce: {err.filename or ''}: {err.strerror or err}", file=sys.stderr)
         return 2
+    finally:  # in-process callers (tests, notebooks) get their own handler back
+        signal.signal(signal.SIGTERM, previous)
     return 1 if summary.failed else 0
 
 
