@@ -15,6 +15,7 @@ import re
 import sys
 import tomllib
 from collections.abc import Iterator
+from functools import cache
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -66,8 +67,14 @@ def _imports(root: Path) -> Iterator[tuple[str, Path, bool]]:
                     yield top, path, id(node) not in in_function
 
 
+@cache
+def _providers() -> dict[str, list[str]]:
+    """Top-level module -> installed distributions (one scan of site-packages: it takes seconds)."""
+    return dict(importlib.metadata.packages_distributions())
+
+
 def _distribution(module: str, where: Path) -> str:
-    dists = importlib.metadata.packages_distributions().get(module)
+    dists = _providers().get(module)
     assert dists, f"{where.relative_to(ROOT)} imports {module!r}, which no installed distribution provides"
     return _name(dists[0])
 

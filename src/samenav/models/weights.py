@@ -362,13 +362,15 @@ def _accepts(source: str, fmt: str) -> bool:
     return fmt in ("duet", "same")  # DUET, ScaleVLN and SAME share names; a dense file upcycles into SAME's experts
 
 
+def policy_state(state: Mapping[str, Any]) -> dict[str, Tensor]:
+    """The policy's own tensors from a LightningModule state dict (``policy.`` prefix removed)."""
+    return {k[len(LIGHTNING_PREFIX):]: v for k, v in state.items()
+            if k.startswith(LIGHTNING_PREFIX) and isinstance(v, Tensor)}  # fmt: skip
+
+
 def checkpoint_tensors(raw: Mapping[str, Any], fmt: str) -> dict[str, Tensor]:
     """The tensors of a file of format ``fmt`` (``detect_format``), under the names its rules expect."""
-    if fmt == "lightning":
-        state = raw["state_dict"]
-        return {k[len(LIGHTNING_PREFIX):]: v for k, v in state.items()
-                if k.startswith(LIGHTNING_PREFIX) and isinstance(v, Tensor)}  # fmt: skip
-    return unwrap_checkpoint(raw)
+    return policy_state(raw["state_dict"]) if fmt == "lightning" else unwrap_checkpoint(raw)
 
 
 def load_checkpoint(policy: nn.Module, checkpoint: str | Path | Mapping[str, Any], source: str = "auto",
@@ -592,6 +594,7 @@ __all__ = [
     "load_checkpoint",
     "load_policy",
     "policy_sizes",
+    "policy_state",
     "read_checkpoint",
     "read_raw",
     "resolve_text_init",

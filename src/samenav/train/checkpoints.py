@@ -12,18 +12,17 @@ final name is always whole; :func:`remove_orphans` clears what a kill during a w
 
 from __future__ import annotations
 
-import contextlib
 import logging
-import os
 import pickle
-import tempfile
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Mapping
 from pathlib import Path
-from typing import IO, Any
+from typing import Any
 
 import torch
 from lightning.pytorch.plugins.io import TorchCheckpointIO
 
+from samenav.atomic import TMP_SUFFIX, write_atomically
+from samenav.models.weights import policy_state
 from samenav.train.errors import CheckpointMismatchError, CheckpointNotFoundError, CheckpointWriteError, DivergenceError
 
 log = logging.getLogger(__name__)
@@ -31,8 +30,6 @@ log = logging.getLogger(__name__)
 LAST = "last"
 CKPT_DIR = "checkpoints"
 
-
-TMP_SUFFIX = ".tmp"
 
 
 def resolve_ckpt_path(ckpt_path: str | Path | None, output_dir: str | Path, run_dir_given: bool = True) -> Path | None:
@@ -111,48 +108,7 @@ def check_compatible(
     raise CheckpointMismatchError("\n".join(lines))
 
 
-def policy_state(state: Mapping[str, torch.Tensor]) -> dict[str, torch.Tensor]:
-    """The policy's own tensors from a LightningModule state dict (``policy.`` prefix removed)."""
-    return {k[len("policy."):]: v for k, v in state.items() if k.startswith("policy.")}
-
-
 # -- writing ------------------------------------------------------------------------------------------------------
-def _fsync_dir(folder: Path) -> None:
-    """Make a rename in ``folder`` durable (a crash right after ``os.replace`` could otherwise undo it)."""
-    with contextlib.suppress(OSError):  # some filesystems cannot open or fsync a directory; the rename still holds
-        fd = os.open(folder, os.O_RDONLY)
-        try:
-            os.fsync(fd)
-        finally:
-            os.close(fd)
-
-
-@contextlib.contextmanager
-def _temporary_beside(path: Path) -> Iterator[tuple[IO[bytes], Path]]:
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=TMP_SUFFIX, dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            yield f, Path(tmp)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
-def write_atomically(path: str | Path, write: Callable[[IO[bytes]], None]) -> Path:
-    """``write(f)`` into a temporary file beside ``path``, fsync, rename over ``path``: readers and a later resume
-    see the old file or the new one, never part of one. Raises ``OSError`` (the target is left as it was)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with _temporary_beside(path) as (f, tmp):
-        write(f)
-        f.flush()
-        os.fsync(f.fileno())
-        f.close()
-        os.replace(tmp, path)
-    _fsync_dir(path.parent)
-    return path
-
-
 def non_finite_tensors(state: Mapping[str, Any]) -> list[str]:
     """Names of the floating-point tensors in ``state`` that hold a NaN or an infinity."""
     return [k for k, v in state.items()

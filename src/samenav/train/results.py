@@ -31,12 +31,12 @@ import math
 import os
 import platform
 import subprocess
-import tempfile
 import time
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from samenav.atomic import write_atomically
 from samenav.data.episode import Episode
 
 SCORE_METRIC = "score"
@@ -79,20 +79,8 @@ def selection_score(per_task: Mapping[str, float]) -> float:
 
 def atomic_write_json(path: str | Path, data: Any) -> Path:
     """Write ``data`` as JSON to ``path`` so readers see either the old file or the new one, never a partial one."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w") as f:
-            json.dump(data, f, indent=1, sort_keys=True, allow_nan=False, default=_json_default)
-            f.write("\n")
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+    text = json.dumps(data, indent=1, sort_keys=True, allow_nan=False, default=_json_default) + "\n"
+    return write_atomically(path, lambda f: f.write(text.encode()))
 
 
 def _json_default(value: Any) -> Any:
@@ -260,25 +248,12 @@ def episode_rows(split: str, task: str, rows: Iterable[Mapping[str, Any]], metri
 
 
 def write_episodes(path: str | Path, rows: Sequence[Mapping[str, Any]]) -> Path:
-    """Write per-episode lines as gzipped JSON lines, atomically (same folder, then ``os.replace``) and
-    reproducibly (no timestamp in the gzip header)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    """Write per-episode lines as gzipped JSON lines, atomically and reproducibly (no timestamp in the gzip header)."""
     buf = io.BytesIO()
     with gzip.GzipFile(fileobj=buf, mode="wb", mtime=0) as gz:
         for row in rows:
             gz.write((json.dumps(row, sort_keys=True, allow_nan=False, separators=(",", ":")) + "\n").encode())
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(buf.getvalue())
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+    return write_atomically(path, lambda f: f.write(buf.getvalue()))
 
 
 def read_episodes(path: str | Path) -> list[dict[str, Any]]:
