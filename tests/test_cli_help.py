@@ -72,3 +72,12 @@ def test_params_names_a_bad_override_on_one_line(capsys: pytest.CaptureFixture[s
     assert exit_info.value.code == 2
     last = capsys.readouterr().err.strip().splitlines()[-1]
     assert "error: Could not override 'bogus'" in last and "Traceback" not in last
+
+
+@pytest.mark.parametrize("module", ["samenav.train", "samenav.eval", "samenav.pretrain", "samenav.world"])
+def test_a_hydra_command_names_a_bad_override_and_exits_2(module: str) -> None:
+    env = {k: v for k, v in os.environ.items() if k != "HYDRA_FULL_ERROR"}  # the user's view: Hydra's one message
+    out = subprocess.run([sys.executable, "-m", module, "bogus_key=1"], capture_output=True, text=True, timeout=120,
+                         env={**env, "WANDB_MODE": "disabled"})  # fmt: skip
+    assert out.returncode == 2, (module, out.returncode, out.stderr[-1500:])
+    assert "bogus_key" in out.stderr and "Traceback" not in out.stderr

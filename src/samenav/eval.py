@@ -17,12 +17,12 @@ import time
 from pathlib import Path
 from typing import Any
 
-import hydra
 import numpy as np
 import torch
 from omegaconf import DictConfig, OmegaConf
 
-from samenav.train.config import CONF_DIR, register_resolvers
+from samenav.cli import hydra_command
+from samenav.train.config import register_resolvers
 from samenav.train.errors import ConfigError, SamenavRunError
 
 log = logging.getLogger(__name__)
@@ -106,15 +106,16 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
     return read_metrics(path)
 
 
-@hydra.main(config_path=str(CONF_DIR), config_name="eval", version_base="1.3")
-def _hydra_main(cfg: DictConfig) -> None:
+def main(cfg: DictConfig) -> int:
+    """CLI body: evaluate, turning a user error into one message and its exit code."""
     try:
         evaluate(cfg)
     except SamenavRunError as err:
         log.error("%s", err)
         print(f"error: {err}", file=sys.stderr)
-        sys.exit(err.exit_code)
+        return err.exit_code
+    return 0
 
 
 if __name__ == "__main__":
-    _hydra_main()
+    hydra_command("eval", main)()

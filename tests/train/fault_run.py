@@ -96,10 +96,10 @@ def main() -> None:
         install_write_and_eval_faults(moment, step)
         overrides += ["+callbacks.fault._target_=__main__.Fault", f"+callbacks.fault.moment={moment}",
                       f"+callbacks.fault.step={step}"]  # fmt: skip
-    from samenav.train.__main__ import _hydra_main
+    from samenav.train.__main__ import train_command
 
     sys.argv = [sys.argv[0], *overrides]
-    _hydra_main()
+    train_command()
 
 
 if __name__ == "__main__":

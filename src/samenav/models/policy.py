@@ -15,12 +15,12 @@ from __future__ import annotations
 import logging
 from collections.abc import Mapping
 from dataclasses import asdict
-from pathlib import Path
 from typing import Any
 
 import torch
 from torch import Tensor, nn
 
+from samenav import CONF_DIR
 from samenav.data.episode import TASKS
 
 from .dropout import Dropout
@@ -31,7 +31,6 @@ from .routing import RoutingFeature
 
 log = logging.getLogger(__name__)
 
-CONF_DIR = Path(__file__).resolve().parents[3] / "conf"
 NAV_TYPE_VIEW, NAV_TYPE_CANDIDATE, NAV_TYPE_OBJECT = 0, 1, 2  # DUET's nav-type embedding rows
 BOX_FEAT_DIM = 3  # [h/H, w/W, area]; views use [1, 1, 1]
 

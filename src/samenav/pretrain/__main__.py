@@ -16,24 +16,21 @@ from __future__ import annotations
 
 import sys
 
-import hydra
 from omegaconf import DictConfig
 
+from samenav.cli import hydra_command
 from samenav.pretrain.config import expand_overrides
-from samenav.train.config import CONF_DIR, register_resolvers
+from samenav.train.config import register_resolvers
 
 register_resolvers()
 
 
-@hydra.main(config_path=str(CONF_DIR), config_name="pretrain", version_base="1.3")
-def _hydra_main(cfg: DictConfig) -> None:
+def _pretrain(cfg: DictConfig) -> int:
     from samenav.pretrain.run import main
 
-    code = main(cfg)
-    if code:
-        sys.exit(code)
+    return main(cfg)
 
 
 if __name__ == "__main__":
     sys.argv = [sys.argv[0], *expand_overrides(sys.argv[1:])]
-    _hydra_main()
+    hydra_command("pretrain", _pretrain)()

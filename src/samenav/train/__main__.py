@@ -12,24 +12,21 @@ Examples::
 
 from __future__ import annotations
 
-import sys
-
-import hydra
 from omegaconf import DictConfig
 
-from samenav.train.config import CONF_DIR, register_resolvers
+from samenav.cli import hydra_command
+from samenav.train.config import register_resolvers
 
 register_resolvers()
 
 
-@hydra.main(config_path=str(CONF_DIR), config_name="train", version_base="1.3")
-def _hydra_main(cfg: DictConfig) -> None:
+def _train(cfg: DictConfig) -> int:
     from samenav.train.run import main
 
-    code = main(cfg)
-    if code:
-        sys.exit(code)
+    return main(cfg)
 
+
+train_command = hydra_command("train", _train)
 
 if __name__ == "__main__":
-    _hydra_main()
+    train_command()

@@ -14,7 +14,7 @@ from pathlib import Path
 
 from omegaconf import DictConfig, OmegaConf, open_dict
 
-CONF_DIR = Path(__file__).resolve().parents[3] / "conf"
+from samenav import CONF_DIR
 
 
 def wandb_offline() -> bool:

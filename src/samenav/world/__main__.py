@@ -46,14 +46,13 @@ def check_overrides(args: Sequence[str]) -> list[str]:
 
 
 def _run() -> None:
-    import hydra
     from omegaconf import DictConfig, OmegaConf
     from omegaconf.errors import OmegaConfBaseException
 
+    from samenav.cli import hydra_command
     from samenav.world.build import generate
     from samenav.world.config import conf_dir
 
-    @hydra.main(version_base="1.3", config_path=str(conf_dir()), config_name="world")
     def main(cfg: DictConfig) -> None:
         try:
             overrides = _flatten(OmegaConf.to_container(cfg.world, resolve=True) or {})
@@ -67,7 +66,7 @@ def _run() -> None:
             _fail(f"out={cfg.out}: cannot write the world there ({err.strerror or err})")
         print(f"world {cfg.preset} (seed {cfg.seed}, layout {cfg.layout}) written to {root}")
 
-    main()
+    hydra_command("world", main, conf_dir())()
 
 
 def _fail(message: str) -> None:

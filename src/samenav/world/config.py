@@ -15,6 +15,8 @@ from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
 
+from samenav import CONF_DIR
+
 SPLITS: tuple[str, ...] = ("train", "val_seen", "val_unseen", "test")
 # val_seen reuses the train houses; "scalevln" (optional) holds extra training-only houses that carry nothing but the
 # ScaleVLN-style augmentation, as ScaleVLN's HM3D houses do
@@ -105,14 +107,11 @@ class WorldConfig:
 
 
 def conf_dir() -> Path:
-    """The repository's ``conf/`` folder (an editable install keeps it beside ``src/``)."""
-    path = Path(__file__).resolve().parents[3] / "conf"
-    if not (path / "world").is_dir():
-        raise FileNotFoundError(
-            f"world presets not found: expected the Hydra config folder {path}/world/ next to the package "
-            "(install samenav editable from its repository: pip install -e .)"
-        )
-    return path
+    """The package's Hydra config folder, checked to hold the world presets (a broken install says so)."""
+    if not (CONF_DIR / "world").is_dir():
+        raise FileNotFoundError(f"world presets not found: expected the Hydra config folder {CONF_DIR}/world/ "
+                                "inside the installed package (reinstall samenav)")
+    return CONF_DIR
 
 
 def available_presets() -> list[str]:
