@@ -12,7 +12,6 @@ from DUET / ScaleVLN / SAME weights). The model is rebuilt from the checkpoint's
 from __future__ import annotations
 
 import logging
-import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -23,7 +22,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from samenav.cli import hydra_command
 from samenav.train.config import register_resolvers
-from samenav.train.errors import ConfigError, SamenavRunError
+from samenav.train.errors import ConfigError
 
 log = logging.getLogger(__name__)
 register_resolvers()
@@ -107,14 +106,10 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
 
 
 def main(cfg: DictConfig) -> int:
-    """CLI body: evaluate, turning a user error into one message and its exit code."""
-    try:
-        evaluate(cfg)
-    except SamenavRunError as err:
-        log.error("%s", err)
-        print(f"error: {err}", file=sys.stderr)
-        return err.exit_code
-    return 0
+    """``python -m samenav.eval``'s body: :func:`evaluate` with training's exit codes (docs/runs.md)."""
+    from samenav.train.run import run_command
+
+    return run_command(evaluate, cfg)
 
 
 if __name__ == "__main__":

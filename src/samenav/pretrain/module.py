@@ -20,7 +20,7 @@ import torch
 from samenav.pretrain.heads import PretrainHeads
 from samenav.pretrain.tasks import SAP_ENDS, check_tasks, draw_task, run_task, tasks_for
 from samenav.train.errors import NonFiniteLossError
-from samenav.train.module import NavLightningModule, _plain, schedule_factor
+from samenav.train.module import NavLightningModule, _plain
 
 SCORE_KEY = "heldout/score"
 
@@ -85,20 +85,9 @@ class PretrainLightningModule(NavLightningModule):
         self.log(f"train/{task}/acc", 100.0 * result.correct / max(result.count, 1), batch_size=n)
         return loss
 
-    def configure_optimizers(self) -> Any:
-        """AdamW over the policy and the heads, with the schedule of ``optim.schedule`` (as in training)."""
-        opt = self.hparams["optim"]
-        optimizer = torch.optim.AdamW(
-            self.parameters(), lr=float(opt.get("lr", 5e-5)), weight_decay=float(opt.get("weight_decay", 0.0)),
-            betas=tuple(opt.get("betas", (0.9, 0.98))),
-        )  # fmt: skip
-        factor = schedule_factor(opt.get("schedule"), max_steps=self.trainer.max_steps, timer=self._timer(),
-                                 used=lambda: self._budget_used)  # fmt: skip
-        if factor is None:
-            return optimizer
-        self._time_clock = (opt.get("schedule") or {}).get("clock", "steps") == "time"
-        scheduler = torch.optim.lr_scheduler.LambdaLR(optimizer, factor)
-        return {"optimizer": optimizer, "lr_scheduler": {"scheduler": scheduler, "interval": "step"}}
+    def optimized_parameters(self) -> Any:
+        """The policy and the proxy-task heads (the optimizer and schedule are training's: ``optim``)."""
+        return self.parameters()
 
     # -- held-out validation ---------------------------------------------------------------------------------
     def on_validation_epoch_start(self) -> None:

@@ -24,7 +24,7 @@ import lightning as L
 from omegaconf import DictConfig, OmegaConf, open_dict
 
 from samenav.train.checkpoints import check_compatible, load_checkpoint_file, policy_state, resolve_ckpt_path
-from samenav.train.errors import ConfigError, SamenavRunError
+from samenav.train.errors import ConfigError
 from samenav.train.results import atomic_write_json
 from samenav.train.run import (
     _best_checkpoint,
@@ -33,6 +33,7 @@ from samenav.train.run import (
     check_features,
     instantiate_checked,
     resolved_config,
+    run_command,
     set_compute,
 )
 
@@ -201,16 +202,8 @@ def pretrain(cfg: DictConfig) -> dict[str, Any]:
 
 
 def main(cfg: DictConfig) -> int:
-    """CLI body: run, turning user errors into one message and their exit code."""
-    try:
-        pretrain(cfg)
-    except SamenavRunError as err:
-        import sys
-
-        log.error("%s", err)
-        print(f"error: {err}", file=sys.stderr)
-        return err.exit_code
-    return 0
+    """``python -m samenav.pretrain``'s body: :func:`pretrain` with training's exit codes."""
+    return run_command(pretrain, cfg)
 
 
 __all__ = ["POLICY_FILE", "SUMMARY_FILE", "cache_dir", "cache_key", "ensure_pretrained", "main", "pretrain",

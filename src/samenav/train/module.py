@@ -316,7 +316,7 @@ class NavLightningModule(L.LightningModule):
     def configure_optimizers(self) -> Any:
         opt = self.hparams["optim"]
         optimizer = torch.optim.AdamW(
-            self.policy.parameters(),
+            self.optimized_parameters(),
             lr=float(opt.get("lr", 1e-5)),
             weight_decay=float(opt.get("weight_decay", 0.0)),
             betas=tuple(opt.get("betas", (0.9, 0.999))),
@@ -328,6 +328,10 @@ class NavLightningModule(L.LightningModule):
         self._time_clock = (opt.get("schedule") or {}).get("clock", "steps") == "time"
         scheduler = torch.optim.lr_scheduler.LambdaLR(optimizer, factor)
         return {"optimizer": optimizer, "lr_scheduler": {"scheduler": scheduler, "interval": "step"}}
+
+    def optimized_parameters(self) -> Any:
+        """What AdamW updates: the policy (a subclass with heads of its own adds them)."""
+        return self.policy.parameters()
 
     def _timer(self) -> Timer | None:
         return timer_of(self.trainer)

@@ -14,7 +14,7 @@ import logging
 import shutil
 import sys
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -405,13 +405,13 @@ def _set_status(path: Path, status: str) -> None:
     atomic_write_json(path, data)
 
 
-def main(cfg: DictConfig) -> int:
-    """CLI body: run, turning user errors into one message and their exit code (docs/runs.md): 2 user error,
-    3 divergence, 143 SIGTERM (``last.ckpt`` saved; resume with ``ckpt_path=last``)."""
+def run_command(body: Callable[[DictConfig], Any], cfg: DictConfig) -> int:
+    """A command's body run with the project's exit codes (docs/runs.md): 0 done, 2 user error, 3 divergence,
+    143 SIGTERM (``last.ckpt`` saved; resume with ``ckpt_path=last``); each error as one message."""
     from lightning.pytorch.utilities.exceptions import SIGTERMException
 
     try:
-        train(cfg)
+        body(cfg)
     except SamenavRunError as err:
         log.error("%s", err)
         print(f"error: {err}", file=sys.stderr)
@@ -424,4 +424,10 @@ def main(cfg: DictConfig) -> int:
     return 0
 
 
-__all__ = ["METRICS_FILE", "build_datamodule", "build_module", "check_features", "main", "run_record", "train"]
+def main(cfg: DictConfig) -> int:
+    """``python -m samenav.train``'s body: :func:`train` under :func:`run_command`."""
+    return run_command(train, cfg)
+
+
+__all__ = ["METRICS_FILE", "build_datamodule", "build_module", "check_features", "main", "run_command", "run_record",
+           "train"]
