@@ -115,3 +115,34 @@ def test_preds_of_another_split_or_world_are_refused(tiny_world: Path, tmp_path:
     assert plot_main([str(tiny_world), "instr_id=1_0", "task=r2r", f"preds={not_in}", f"out={out}"]) == 2
     assert "has no prediction for instr_id '1_0'" in capsys.readouterr().err
     assert not out.exists()  # nothing drawn
+
+
+def test_a_continuous_trace_is_drawn_point_by_point_and_a_foreign_one_is_refused(tiny_world: Path) -> None:
+    from samenav.data.readers import read_episodes
+    from samenav.sim.continuous.world import to_habitat
+    from samenav.world.plot import check_trace
+
+    layout = DataLayout(tiny_world)
+    graphs = Connectivity.load(layout.connectivity)
+    ep = next(e for e in read_episodes("r2r_ce", "val_unseen", layout, graphs=graphs) if len(e.path) > 2)
+    graph = graphs[ep.scan]
+    ground = graph.positions.copy()
+    ground[:, 2] -= graph.heights
+    walk = [ground[graph.index[v]] for v in ep.path]  # the reference viewpoints' floor points, as Habitat positions
+    positions = [json.loads(json.dumps(ep.extra["start_position"])), *(to_habitat(p) for p in walk[1:])]
+    preds = {ep.instr_id: {"instr_id": ep.instr_id, "positions": positions, "trajectory": []}}
+    trace = check_trace(Path("submit_r2r_ce_val_unseen.json"), preds, ep)
+    fig = figure(graph, rebuild_house(tiny_world, ep.scan), ep, None, trace=trace)
+    drawn = np.concatenate([ln.get_xydata() for ax in fig.axes for ln in ax.get_lines()
+                            if ln.get_label() == "predicted"])  # fmt: skip
+    drawn = drawn[~np.isnan(drawn).any(axis=1)]
+    assert np.allclose(np.unique(drawn.round(3), axis=0), np.unique(trace[:, :2].round(3), axis=0))
+    stops = [c for ax in fig.axes for c in ax.collections if c.get_label() == "stopped"]
+    assert len(stops) == 1 and np.allclose(stops[0].get_offsets()[0], trace[-1, :2])
+    plt.close(fig)
+
+    shifted = {ep.instr_id: {**preds[ep.instr_id], "positions": [[p[0] + 5.0, p[1], p[2]] for p in positions]}}
+    with pytest.raises(ValueError, match="from the episode's start"):
+        check_trace(Path("submit_r2r_ce_val_unseen.json"), shifted, ep)
+    with pytest.raises(ValueError, match="a submission for task r2r"):
+        check_trace(Path("submit_r2r_val_unseen.json"), preds, ep)

@@ -245,13 +245,16 @@ def _submission_split(sub_dir: Path, task: str) -> str | None:
 
 def episodes_section(run_dir: Path, out: Path, config: Mapping[str, Any] | None, root: Path | None,
                      per_task: int) -> Section:  # fmt: skip
+    import numpy as np
+
     from samenav.data.layout import DataLayout
     from samenav.data.readers import read_episodes
     from samenav.metrics.navigation import ERROR_MARGIN, distance_to_goal
     from samenav.sim.continuous import CONTINUOUS_TASKS
+    from samenav.sim.continuous.world import from_habitat
     from samenav.sim.graph import Connectivity
     from samenav.world.build import MANIFEST, rebuild_house
-    from samenav.world.plot import check_prediction, figure, load_predictions, save
+    from samenav.world.plot import check_prediction, check_trace, figure, load_predictions, save
 
     sec = Section("episodes", "Episodes: reference and predicted paths")
     sub_dir = run_dir / SUBMISSIONS
@@ -277,9 +280,6 @@ def episodes_section(run_dir: Path, out: Path, config: Mapping[str, Any] | None,
         split = _submission_split(sub_dir, task)
         if split is None:
             continue
-        if task in CONTINUOUS_TASKS:
-            sec.missing(f"{task}: continuous paths are not drawn (their waypoints are not graph viewpoints)")
-            continue
         path = sub_dir / f"submit_{task}_{split}.json"
         try:
             preds = load_predictions(path)
@@ -297,20 +297,30 @@ def episodes_section(run_dir: Path, out: Path, config: Mapping[str, Any] | None,
             if graph is None:
                 sec.missing(f"{task} {ep.instr_id}: scan {ep.scan} has no connectivity in {layout.connectivity}")
                 continue
-            try:
-                vps = check_prediction(path, preds, ep, graph, split)
+            continuous = task in CONTINUOUS_TASKS
+            try:  # a continuous episode's path is its low-level positions, a discrete one's its viewpoints
+                trace = check_trace(path, preds, ep) if continuous else None
+                vps = None if continuous else check_prediction(path, preds, ep, graph, split)
             except ValueError as err:
                 sec.missing(str(err))
                 continue
             if generated and ep.scan not in houses:
                 houses[ep.scan] = rebuild_house(root, ep.scan)
             fig = figure(graph, houses.get(ep.scan), ep, vps, title=f"{task} {split} {ep.instr_id}",
-                         path_floors_only=True)  # fmt: skip
+                         path_floors_only=True, trace=trace)  # fmt: skip
             png = save(fig, out / f"episode_{task}_{i}.png", dpi=90)
-            where = f"stopped at <code>{html.escape(vps[-1])}</code> after {len(vps) - 1} moves"
-            if ep.goal_vps:
-                d = distance_to_goal(graph, vps[-1], ep.goal_vps)
-                where += f", {d:.1f} m from the nearest goal ({'success' if d <= ERROR_MARGIN else 'failure'})"
+            if trace is not None:
+                goal = ep.extra.get("goals") or ()
+                where = f"stopped after {len(trace) - 1} low-level moves"
+                if goal:
+                    d = float(np.linalg.norm(trace[-1] - from_habitat(goal[0]["position"])))
+                    where += f", {d:.1f} m in a straight line from the goal"
+            else:
+                assert vps is not None
+                where = f"stopped at <code>{html.escape(vps[-1])}</code> after {len(vps) - 1} moves"
+                if ep.goal_vps:
+                    d = distance_to_goal(graph, vps[-1], ep.goal_vps)
+                    where += f", {d:.1f} m from the nearest goal ({'success' if d <= ERROR_MARGIN else 'failure'})"
             obj = preds[ep.instr_id].get("predObjId")
             if ep.obj_id is not None and "predObjId" in preds[ep.instr_id]:
                 where += f"; object {html.escape(str(obj))} (target {html.escape(str(ep.obj_id))})"

@@ -104,6 +104,36 @@ def check_prediction(path: Path, preds: Mapping[str, Mapping], episode: Episode,
     return vps
 
 
+START_TOLERANCE = 0.5  # metres between a continuous submission's first position and the episode's start
+
+
+def check_trace(path: Path, preds: Mapping[str, Mapping], episode: Episode) -> np.ndarray:
+    """The low-level path of a continuous episode (R2R-CE: ``positions``, Habitat coordinates) as MatterSim
+    (x, y, z) points, after the same checks as :func:`check_prediction`: the file's task and the episode's start."""
+    from samenav.sim.continuous.world import from_habitat
+
+    m = SUBMISSION_NAME.search(Path(path).name)
+    if m and m["task"] != episode.task:
+        raise ValueError(f"preds {path} is a submission for task {m['task']}, the episode is {episode.task}")
+    entry = preds.get(episode.instr_id)
+    if entry is None:
+        raise ValueError(f"preds {path} has no prediction for instr_id {episode.instr_id!r}")
+    raw = entry.get("positions")
+    try:
+        trace = np.array([from_habitat(p) for p in raw], dtype=np.float64).reshape(-1, 3)
+    except (TypeError, ValueError):
+        raise ValueError(f"preds {path}: instr_id {episode.instr_id!r} needs 'positions', a list of [x, y, z] "
+                         "numbers (Habitat coordinates)") from None  # fmt: skip
+    if not len(trace) or not np.isfinite(trace).all():
+        raise ValueError(f"preds {path}: instr_id {episode.instr_id!r} has no finite positions")
+    start = (episode.extra or {}).get("start_position")
+    off = float(np.linalg.norm(trace[0] - from_habitat(start))) if start is not None else 0.0
+    if off > START_TOLERANCE:
+        raise ValueError(f"preds {path}: instr_id {episode.instr_id!r} starts {off:.1f} m from the episode's start "
+                         "(a submission for another world or split?)")  # fmt: skip
+    return trace
+
+
 def _floors(graph: NavGraph, house: House | None) -> np.ndarray:
     if house is not None:
         return np.asarray(house.vp_floor)
@@ -126,17 +156,26 @@ def _polyline(pos: np.ndarray, floors: np.ndarray, idx: Sequence[int], level: in
 
 
 def figure(graph: NavGraph, house: House | None, episode: Episode | None, predicted: Sequence[str] | None = None,
-           title: str | None = None, path_floors_only: bool = False) -> Figure:  # fmt: skip
+           title: str | None = None, path_floors_only: bool = False,
+           trace: np.ndarray | None = None) -> Figure:  # fmt: skip
     """The top-down figure: house, graph, the episode's reference path and, with ``predicted`` viewpoints, the
     agent's path (one orange line per floor panel, labelled ``predicted``; a cross where it stopped).
 
     ``path_floors_only`` draws only the floors the paths and goals touch (the report: half the panels of a
-    two-storey house an episode never leaves the ground floor of)."""
+    two-storey house an episode never leaves the ground floor of). ``trace``: a continuous agent's (x, y, z) floor
+    positions (:func:`check_trace`), drawn the same way, each point on the floor of the viewpoint nearest to it."""
     floors = _floors(graph, house)
     levels = sorted(set(floors.tolist()))
+    trace_floor = None
+    if trace is not None:
+        ground = graph.positions - np.stack([np.zeros_like(graph.heights), np.zeros_like(graph.heights),
+                                             graph.heights], axis=1)  # fmt: skip
+        trace_floor = floors[np.argmin(np.linalg.norm(trace[:, None, :] - ground[None], axis=-1), axis=1)]
     if path_floors_only and episode is not None:
         vps = [*(episode.path or (episode.start_vp,)), *episode.goal_vps, *(predicted or ())]
-        levels = sorted({int(floors[graph.index[v]]) for v in vps if v in graph.index}) or levels
+        touched = {int(floors[graph.index[v]]) for v in vps if v in graph.index}
+        touched |= set() if trace_floor is None else set(trace_floor.tolist())
+        levels = sorted(touched) or levels
     pos = graph.positions
     span = np.ptp(pos[:, :2], axis=0) + 2.0  # the house's extent (+ a margin): panels as tall as the house is deep
     height = float(np.clip(7 * span[1] / max(span[0], 1e-6), 3.0, 9.0)) + 0.8
@@ -184,6 +223,13 @@ def figure(graph: NavGraph, house: House | None, episode: Episode | None, predic
             if floors[pidx[-1]] == level:
                 ax.scatter(*pos[pidx[-1], :2], s=120, marker="X", color=PRED_COLOUR, edgecolors="k", lw=0.6,
                            zorder=7, label="stopped")  # fmt: skip
+            ax.legend(handles=_legend(), fontsize=7, loc="best")
+        if trace is not None and trace_floor is not None:
+            xy = np.where((trace_floor == level)[:, None], trace[:, :2], np.nan)  # NaN breaks the line off-floor
+            ax.plot(xy[:, 0], xy[:, 1], color=PRED_COLOUR, lw=1.8, ls="--", zorder=6, label="predicted")
+            if trace_floor[-1] == level:
+                ax.scatter(*trace[-1, :2], s=120, marker="X", color=PRED_COLOUR, edgecolors="k", lw=0.6, zorder=7,
+                           label="stopped")  # fmt: skip
             ax.legend(handles=_legend(), fontsize=7, loc="best")
         ax.set_aspect("equal")
         ax.set_title(f"{graph.scan} floor {level}")
