@@ -10,23 +10,12 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from types import MappingProxyType
 from typing import Any
 
-# Task names used in configs, metrics keys (``val_unseen/r2r/sr``) and the task embedding.
-TASKS: tuple[str, ...] = ("r2r", "rxr_en", "reverie", "cvdn", "soon", "objnav", "r2r_ce", "scalevln")
-TASK_IDS: Mapping[str, int] = MappingProxyType({name: i for i, name in enumerate(TASKS)})
-SPLITS: tuple[str, ...] = ("train", "val_seen", "val_unseen", "test")
-# Tasks whose episodes run in the continuous environment (``sim.continuous``): evaluated zero-shot, never trained on.
-CONTINUOUS_TASKS: frozenset[str] = frozenset({"r2r_ce"})
+# The task names, ids and splits are the registry's (samenav.tasks): these names stay importable from here.
+from samenav.tasks import CONTINUOUS_TASKS, SPLITS, TASK_IDS, TASKS, task_id
 
-
-def task_id(task: str) -> int:
-    """Index of ``task`` in the task embedding; a clear error for unknown names."""
-    try:
-        return TASK_IDS[task]
-    except KeyError:
-        raise ValueError(f"unknown task {task!r}; valid tasks: {', '.join(TASKS)}") from None
+__all__ = ["CONTINUOUS_TASKS", "SPLITS", "TASKS", "TASK_IDS", "Episode", "task_id"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -34,7 +23,7 @@ class Episode:
     """One instruction-following episode on the navigation graph.
 
     Attributes:
-        task: one of ``TASKS``.
+        task: a registered task (``samenav.tasks``).
         instr_id: the id submissions use (``f"{path_id}_{j}"`` for R2R, ``f"{path_id}_{objId}_{j}"`` for REVERIE, ...).
         scan: house id (connectivity file ``{scan}_connectivity.json``).
         start_vp: viewpoint the agent starts at.
@@ -72,4 +61,4 @@ class Episode:
 
     @property
     def task_id(self) -> int:
-        return TASK_IDS[self.task]
+        return task_id(self.task)
