@@ -34,7 +34,7 @@ SOURCE = {"mlm": "r2r", "mrc": "r2r", "sap": "r2r", "og": "reverie"}
 
 def measure(root: Path, mrc_targets: Path, size: str, repeats: int) -> dict[str, Any]:
     from samenav.agent.rollout import rollout
-    from samenav.models.policy import build_policy
+    from samenav.models import build_policy
     from samenav.pretrain.data import PretrainDataModule
     from samenav.pretrain.heads import PretrainHeads
     from samenav.pretrain.tasks import run_task
@@ -91,7 +91,7 @@ def measure(root: Path, mrc_targets: Path, size: str, repeats: int) -> dict[str,
 
 
 def policy_heads(size: str) -> int:
-    from samenav.models.policy import load_model_config
+    from samenav.models.config import load_model_config
 
     return int(load_model_config(CONFIG[size])["num_heads"])
 

@@ -147,7 +147,7 @@ def far_episodes(episodes: list, graphs: Any) -> list:
 
 
 def measure(model: str, root: Path, repeats: int) -> dict[str, Any]:
-    from samenav.models.policy import build_policy
+    from samenav.models import build_policy
 
     graphs, env, episodes = load_world(root)
     rng = np.random.default_rng(0)

@@ -111,7 +111,7 @@ def reference_setup(seed: int = 0) -> tuple[Any, Any, list]:
 
 # -- measurements -------------------------------------------------------------------------------------------------
 def build(config: str, overrides: dict[str, Any], img_dim: int, moe: dict[str, Any] | None) -> torch.nn.Module:
-    from samenav.models.policy import build_policy
+    from samenav.models import build_policy
 
     torch.manual_seed(0)
     policy = build_policy(config, moe=moe, img_feat_dim=img_dim, text_init=None, **overrides)

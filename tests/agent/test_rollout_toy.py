@@ -8,8 +8,8 @@ import torch
 from torch import nn
 
 from samenav.agent.rollout import MAX_STEPS, max_steps_for, rollout
+from samenav.models import build_policy
 from samenav.models.inputs import NavInputs, NavOutput, PanoramaInputs, PanoramaState, TextInputs, TextState
-from samenav.models.policy import build_policy
 from samenav.sim.env import NavBatchEnv, validate_trajectory
 from samenav.sim.features import ObjectFeatures
 

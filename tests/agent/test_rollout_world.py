@@ -14,7 +14,7 @@ from samenav.agent.rollout import grounding_loss, max_steps_for, rollout
 from samenav.data.layout import DataLayout
 from samenav.data.readers import read_episodes
 from samenav.metrics.evaluate import evaluate
-from samenav.models.policy import build_policy
+from samenav.models import build_policy
 from samenav.sim.env import NavBatchEnv, validate_trajectory
 from samenav.sim.features import FeatureStore, ObjectStore
 from samenav.sim.graph import Connectivity

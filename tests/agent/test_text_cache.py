@@ -8,7 +8,7 @@ from dataclasses import replace
 import pytest
 import torch
 
-from samenav.models.policy import build_policy
+from samenav.models import build_policy
 from samenav.models.synthetic import nav_inputs_from_panorama, random_panorama, random_text
 
 MOES = [None, {"routing": "multi", "position": "query"}, {"routing": "token", "position": "kv"}]
