@@ -67,7 +67,7 @@ def run_case(root: Path, task: str, split: str, modes: tuple[str, ...]) -> dict[
     logits: list[dict[str, Any]] = []
     navigate = policy.navigate
 
-    def recording(text, pano, nav):  # noqa: ANN001, ANN202 - the policy's own signature
+    def recording(text: Any, pano: Any, nav: Any) -> Any:
         out = navigate(text, pano, nav)
         if len(logits) < PINNED_STEPS:
             step = {"fused": out.fused_logits.detach().tolist()}
