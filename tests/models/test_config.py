@@ -10,7 +10,7 @@ from hydra.errors import HydraException
 from hydra.utils import instantiate
 from model_helpers import make_batch, run_step
 
-from samenav.models import POSITIONS, ROUTING_TYPES, SAMEPolicy
+from samenav.models import POSITIONS, ROUTINGS, SAMEPolicy
 from samenav.models.config import compose_config
 from samenav.models.params import count_composed, count_parameters, main, table
 
@@ -19,9 +19,9 @@ SIZES = {"tiny": 64, "small": 384, "duet_base": 768}
 
 
 def test_the_config_groups_hold_every_routing_and_position() -> None:
-    from samenav.models.policy import CONF_DIR
+    from samenav import CONF_DIR
 
-    assert {p.stem for p in (CONF_DIR / "moe" / "routing").glob("*.yaml")} == set(ROUTING_TYPES)
+    assert {p.stem for p in (CONF_DIR / "moe" / "routing").glob("*.yaml")} == set(ROUTINGS)
     assert {p.stem for p in (CONF_DIR / "moe" / "position").glob("*.yaml")} == set(POSITIONS)
     assert {p.stem for p in (CONF_DIR / "model").glob("*.yaml")} == set(MODELS)
 
@@ -32,7 +32,7 @@ def test_the_default_moe_is_same() -> None:
                              "balance_coef": 0.8, "balance_reduction": "mean"}
 
 
-@pytest.mark.parametrize(("model", "routing", "position"), list(itertools.product(MODELS, ROUTING_TYPES, POSITIONS)))
+@pytest.mark.parametrize(("model", "routing", "position"), list(itertools.product(MODELS, ROUTINGS, POSITIONS)))
 def test_every_model_routing_and_position_instantiates(model: str, routing: str, position: str) -> None:
     cfg = compose_config(model, [f"moe/routing={routing}", f"moe/position={position}", "moe.num_experts=4",
                                  "model.text_init=null"])
@@ -46,7 +46,7 @@ def test_every_model_routing_and_position_instantiates(model: str, routing: str,
         assert count.active < count.total
 
 
-@pytest.mark.parametrize(("routing", "position"), list(itertools.product(ROUTING_TYPES, POSITIONS)))
+@pytest.mark.parametrize(("routing", "position"), list(itertools.product(ROUTINGS, POSITIONS)))
 def test_every_tiny_combination_takes_a_training_step(routing: str, position: str) -> None:
     cfg = compose_config("tiny", [f"moe/routing={routing}", f"moe/position={position}"])
     torch.manual_seed(0)

@@ -6,7 +6,7 @@ import pytest
 import torch
 import torch.nn.functional as F
 
-from samenav.models import POSITIONS, ROUTING_TYPES, MoEConfig, MoEFFN, MoELinear, Router, RoutingInfo, balance_loss
+from samenav.models import POSITIONS, ROUTINGS, MoEConfig, MoEFFN, MoELinear, Router, RoutingInfo, balance_loss
 from samenav.models.moe import balance_objective, combine_balance
 
 
@@ -208,7 +208,7 @@ def test_unknown_routing_fails_listing_the_valid_choices() -> None:
     with pytest.raises(ValueError) as err:
         MoEConfig(routing="expert_choice")
     assert "expert_choice" in str(err.value)
-    assert all(choice in str(err.value) for choice in ROUTING_TYPES)
+    assert all(choice in str(err.value) for choice in ROUTINGS)
 
 
 def test_unknown_position_fails_listing_the_valid_choices() -> None:

@@ -4,6 +4,8 @@ Public API (see ``docs/architecture.md``):
 
 * ``SAMEPolicy`` (``encode_text`` -> ``encode_panorama`` -> ``navigate``), ``build_policy(name, moe=...)``;
 * MoE parts: ``MoEConfig``, ``Router``, ``MoELinear``, ``MoEFFN``, ``RoutingFeature``, ``balance_loss``;
+  the declarations ``ROUTINGS`` (``RoutingSpec``: what each routing reads) and ``POSITIONS`` (``PositionSpec``:
+  what each MoE position replaces);
 * weights: ``load_bert_weights``, ``load_checkpoint`` (DUET / ScaleVLN / SAME / samenav), ``load_policy``,
   ``export_duet_state_dict``, ``LoadReport``, ``CheckpointShapeError``;
 * ``count_parameters``;
@@ -20,9 +22,9 @@ from .inputs import (
     TextState,
     masked_mean,
 )
-from .moe import POSITIONS, ROUTING_TYPES, MoEConfig, MoEFFN, MoELinear, Router, balance_loss
+from .moe import POSITIONS, MoEConfig, MoEFFN, MoELinear, PositionSpec, Router, balance_loss
 from .policy import SAMEPolicy, build_policy, dynamic_fusion
-from .routing import RoutingFeature
+from .routing import ROUTINGS, RoutingFeature, RoutingSpec
 from .weights import (
     CheckpointShapeError,
     LoadReport,
@@ -44,7 +46,7 @@ def __getattr__(name: str) -> object:
 
 __all__ = [
     "POSITIONS",
-    "ROUTING_TYPES",
+    "ROUTINGS",
     "CheckpointShapeError",
     "LoadReport",
     "MoEConfig",
@@ -55,9 +57,11 @@ __all__ = [
     "PanoramaInputs",
     "PanoramaState",
     "ParamCount",
+    "PositionSpec",
     "Router",
     "RoutingFeature",
     "RoutingInfo",
+    "RoutingSpec",
     "SAMEPolicy",
     "TextInputs",
     "TextState",

@@ -3,7 +3,9 @@
 * ``TextLayer``: a BERT layer (post-LN self-attention + GELU FFN), so BERT / MiniLM weights load unchanged.
 * ``PanoLayer``: the panorama encoder's pre-LN layer (DUET builds it from a DETR-style encoder, pre-norm).
 * ``CrossModalLayer``: visual tokens attend to the text (which is not updated), then to each other (optionally
-  with an additive graph bias: the global branch's graph-aware self-attention), then an FFN.
+  with an additive graph bias: the global branch's graph-aware self-attention), then an FFN. Its ``moe.position``
+  (``moe.POSITIONS``) names the sub-modules that are experts; every sub-module is called ``module(x, route)``
+  whether dense or MoE, so the layer has no branch on the position.
 
 Masks are bool, ``True`` = real token (or additive float masks: the graph-aware bias). Attention runs through
 ``scaled_dot_product_attention`` (its fused CPU kernel), except with attention dropout in training: SDPA then takes
@@ -32,13 +34,13 @@ def biased_key_mask(mask: Tensor, bias: Tensor) -> Tensor:
     return bias.unsqueeze(1).masked_fill(~key_mask(mask), float("-inf"))
 
 
-def project(module: nn.Module, x: Tensor, route: RoutingInfo | None) -> Tensor:
-    """Apply a projection that may be an MoE (then it needs the routing decision)."""
-    if isinstance(module, MoELinear):
-        if route is None:
-            raise RuntimeError("an MoE projection needs a routing decision")
-        return module(x, route)
-    return module(x)
+class Projection(nn.Linear):
+    """A dense ``Linear`` called like ``MoELinear``, ``(x, route)``; it ignores the routing decision."""
+
+    routed = False
+
+    def forward(self, x: Tensor, route: RoutingInfo | None = None) -> Tensor:
+        return super().forward(x)
 
 
 def _attention_weights(q: Tensor, k: Tensor, attn_mask: Tensor) -> Tensor:
@@ -50,7 +52,10 @@ def _attention_weights(q: Tensor, k: Tensor, attn_mask: Tensor) -> Tensor:
 
 
 class MultiHeadAttention(nn.Module):
-    """``W_o softmax(q k^T / sqrt(d) + mask) v`` with ``q = W_q x``, ``k = W_k c``, ``v = W_v c``."""
+    """``W_o softmax(q k^T / sqrt(d) + mask) v`` with ``q = W_q x``, ``k = W_k c``, ``v = W_v c``.
+
+    The four projections are given (dense ``Projection`` or ``MoELinear`` experts, built in this order) or dense.
+    """
 
     def __init__(
         self,
@@ -60,15 +65,18 @@ class MultiHeadAttention(nn.Module):
         query: nn.Module | None = None,
         key: nn.Module | None = None,
         value: nn.Module | None = None,
+        out: nn.Module | None = None,
     ) -> None:
         super().__init__()
         if hidden_size % num_heads:
             raise ValueError(f"hidden size {hidden_size} is not a multiple of the number of heads {num_heads}")
         self.num_heads, self.attn_dropout = num_heads, attn_dropout
-        self.query = query if query is not None else nn.Linear(hidden_size, hidden_size)
-        self.key = key if key is not None else nn.Linear(hidden_size, hidden_size)
-        self.value = value if value is not None else nn.Linear(hidden_size, hidden_size)
-        self.out = nn.Linear(hidden_size, hidden_size)
+        self.query = query if query is not None else Projection(hidden_size, hidden_size)
+        self.key = key if key is not None else Projection(hidden_size, hidden_size)
+        self.value = value if value is not None else Projection(hidden_size, hidden_size)
+        self.out = out if out is not None else Projection(hidden_size, hidden_size)
+        # text keys / values can be cached across the steps of an episode only while they ignore the routing
+        self.routed_context = bool(self.key.routed or self.value.routed)
 
     def _heads(self, x: Tensor) -> Tensor:
         b, n, h = x.shape
@@ -76,19 +84,19 @@ class MultiHeadAttention(nn.Module):
 
     def forward(self, x: Tensor, context: Tensor, attn_mask: Tensor, route: RoutingInfo | None = None,
                 cache: dict | None = None) -> Tensor:
-        q = self._heads(project(self.query, x, route))
+        q = self._heads(self.query(x, route))
         k, v = self._context(context, route, cache)
         if self.training and self.attn_dropout > 0:
             y = dropout(_attention_weights(q, k, attn_mask), self.attn_dropout) @ v
         else:
             y = F.scaled_dot_product_attention(q, k, v, attn_mask=attn_mask)
-        return self.out(y.transpose(1, 2).reshape(x.shape))
+        return self.out(y.transpose(1, 2).reshape(x.shape), route)
 
     def _context(self, context: Tensor, route: RoutingInfo | None, cache: dict | None) -> tuple[Tensor, Tensor]:
         """K and V heads of ``context``. With a ``cache`` (``TextState.cache``) and dense ``W_k`` / ``W_v`` they are
         computed once per episode, not at every navigation step: the text does not change during an episode."""
-        if cache is None or isinstance(self.key, MoELinear) or isinstance(self.value, MoELinear):
-            return self._heads(project(self.key, context, route)), self._heads(project(self.value, context, route))
+        if cache is None or self.routed_context:
+            return self._heads(self.key(context, route)), self._heads(self.value(context, route))
         slot = (id(self), torch.is_grad_enabled())
         hit = cache.get(slot)
         if hit is None or hit[0] is not context:
@@ -111,7 +119,10 @@ class AttentionBlock(nn.Module):
 
 
 class FeedForward(nn.Module):
-    """BERT's post-LN FFN sub-layer: ``LN(x + Dropout(W2 GELU(W1 x)))``."""
+    """BERT's post-LN FFN sub-layer: ``LN(x + Dropout(W2 GELU(W1 x)))``; called like ``MoEFFN``, it ignores
+    ``route`` and ``mask``."""
+
+    routed = False
 
     def __init__(self, hidden_size: int, ffn_size: int, dropout: float, eps: float) -> None:
         super().__init__()
@@ -120,7 +131,7 @@ class FeedForward(nn.Module):
         self.dropout = Dropout(dropout)
         self.norm = nn.LayerNorm(hidden_size, eps=eps)
 
-    def forward(self, x: Tensor) -> Tensor:
+    def forward(self, x: Tensor, route: RoutingInfo | None = None, mask: Tensor | None = None) -> Tensor:
         return self.norm(x + self.dropout(self.fc2(F.gelu(self.fc1(x)))))
 
 
@@ -159,36 +170,35 @@ class PanoLayer(nn.Module):
 
 
 class CrossModalLayer(nn.Module):
-    """Visual->text cross-attention, visual self-attention, visual FFN; the MoE sits at ``moe.position``.
+    """Visual->text cross-attention, visual self-attention, visual FFN; experts where ``moe.position`` says.
 
-    With token routing the layer owns a ``router`` that decides per token for the tokens its experts consume
-    (visual tokens for ``query`` / ``ffn``, text tokens for ``kv``); with state-adaptive routing the decision comes
-    from the branch and is shared by all its layers.
+    ``moe.experts`` (``PositionSpec.replaces``) names the sub-modules built as experts: ``query`` / ``key`` /
+    ``value`` / ``out`` (``MoELinear`` for the cross-attention's ``W_q`` / ``W_k`` / ``W_v`` / ``W_o``) and ``ffn``
+    (``MoEFFN``); the others are dense. They are created in the same order either way, so a seed gives the same
+    initial weights. With token routing the layer owns a ``router`` that decides per token for the tokens the
+    position names (``PositionSpec.tokens``: visual inputs, text, or FFN inputs); with state-adaptive routing the
+    decision comes from the branch and is shared by all its layers.
     """
 
     def __init__(self, hidden_size: int, num_heads: int, ffn_size: int, dropout: float, attn_dropout: float,
                  eps: float, moe: MoEConfig) -> None:
         super().__init__()
-        self.position = moe.position if moe.enabled else None
-        e = moe.num_experts
+        experts, e = moe.experts, moe.num_experts  # PositionSpec checked them against moe.EXPERT_SLOTS
 
-        def linear(is_moe: bool) -> nn.Module:
-            return MoELinear(hidden_size, hidden_size, e) if is_moe else nn.Linear(hidden_size, hidden_size)
+        def projection(slot: str) -> nn.Module:
+            return MoELinear(hidden_size, hidden_size, e) if slot in experts else Projection(hidden_size, hidden_size)
 
-        cross = MultiHeadAttention(
-            hidden_size, num_heads, attn_dropout,
-            query=linear(self.position == "query"),
-            key=linear(self.position == "kv"),
-            value=linear(self.position == "kv"),
-        )
+        cross = MultiHeadAttention(hidden_size, num_heads, attn_dropout, query=projection("query"),
+                                   key=projection("key"), value=projection("value"), out=projection("out"))
         self.cross_attn = AttentionBlock(cross, hidden_size, dropout, eps)
         self.self_attn = AttentionBlock(MultiHeadAttention(hidden_size, num_heads, attn_dropout), hidden_size,
                                         dropout, eps)
         self.ffn: nn.Module = (
-            MoEFFN(hidden_size, ffn_size, e, dropout, eps) if self.position == "ffn"
+            MoEFFN(hidden_size, ffn_size, e, dropout, eps) if "ffn" in experts
             else FeedForward(hidden_size, ffn_size, dropout, eps)
         )
         self.router = Router(hidden_size, e, moe.top_k) if moe.token_wise else None
+        self.router_tokens = moe.position_spec.tokens if moe.token_wise else None
 
     def forward(
         self,
@@ -209,34 +219,38 @@ class CrossModalLayer(nn.Module):
 
         Returns the new visual tokens and, for token routing, this layer's decision.
         """
-        if self.router is not None and self.position == "query":
-            route = self.router(x, mask)
-        elif self.router is not None and self.position == "kv":
-            route = self.router(text, text_mask)
+        route = self._token_route(route, visual=(x, mask), text=(text, text_mask))
         x = self.cross_attn(x, text, key_mask(text_mask), route, text_cache)
         attn_mask = key_mask(mask) if self_attn_mask is None else self_attn_mask
         if readout is None:
             queries, query_mask = x, mask
         else:
             if not self.supports_readout:
-                raise RuntimeError("a layer whose FFN routes each token cannot skip tokens: it would change the "
-                                   "balance loss")
+                raise RuntimeError("a layer whose token router reads the FFN inputs cannot skip tokens: it would "
+                                   "change the balance loss")
             queries, query_mask = gather_tokens(x, readout), mask.gather(1, readout)
             if attn_mask.shape[2] > 1:  # per-query rows (the graph-aware bias): keep the readout rows
                 _, heads, _, keys = attn_mask.shape
                 attn_mask = attn_mask.gather(2, readout[:, None, :, None].expand(-1, heads, -1, keys))
         y = self.self_attn(queries, x, attn_mask)
-        if self.router is not None and self.position == "ffn":
-            route = self.router(y, query_mask)
-        y = self.ffn(y, route, query_mask) if isinstance(self.ffn, MoEFFN) else self.ffn(y)
+        route = self._token_route(route, ffn_input=(y, query_mask))
+        y = self.ffn(y, route, query_mask)
         if readout is not None:
             y = torch.zeros_like(x).scatter(1, readout.unsqueeze(-1).expand(-1, -1, x.shape[-1]), y)
         return y, route if self.router is not None else None
 
+    def _token_route(self, route: RoutingInfo | None, **tokens: tuple[Tensor, Tensor]) -> RoutingInfo | None:
+        """This layer's token decision if its router reads one of ``tokens`` (name -> (x, mask), the tokens
+        available at this point of the layer), else ``route`` unchanged."""
+        if self.router is not None and self.router_tokens in tokens:
+            return self.router(*tokens[self.router_tokens])  # type: ignore[no-any-return]
+        return route
+
     @property
     def supports_readout(self) -> bool:
-        """False for token routing at the FFN: its router (and balance loss) reads every token's output."""
-        return not (self.router is not None and self.position == "ffn")
+        """False for a token router on the FFN inputs: with a readout it (and its balance loss) would see only the
+        readout tokens."""
+        return self.router_tokens != "ffn_input"
 
 
 def gather_tokens(x: Tensor, index: Tensor) -> Tensor:

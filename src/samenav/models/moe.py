@@ -2,14 +2,19 @@
 
 SAME (paper §3) puts experts at one *position* of every cross-modal layer — the visual query ``W_q`` of the
 visual->text cross-attention (``query``), the textual ``W_k`` and ``W_v`` (``kv``) or the visual FFN (``ffn``) — and
-picks them with a router that reads a *routing feature* (``routing.py``).
+picks them with a router that reads a *routing feature* (``routing.py``). A position is one ``PositionSpec`` in
+``POSITIONS``: the sub-modules of the layer it replaces with experts (``EXPERT_SLOTS``) and the tokens a token-wise
+router reads there (``ROUTER_TOKENS``).
 
-Two granularities share this module:
+Two granularities share this module (``RoutingSpec.granularity``):
 
-* **state-adaptive / task-wise routing** (``task``, ``text``, ``text_task``, ``multi``, ``multi_task``): one decision
-  per sample per navigation step per branch; ``RoutingInfo.topk_idx`` is ``(B, k)`` and every layer of the branch
-  reuses it;
+* **state-adaptive / task-wise routing** (``sample``: ``task``, ``text``, ``text_task``, ``multi``, ``multi_task``):
+  one decision per sample per navigation step per branch; ``RoutingInfo.topk_idx`` is ``(B, k)`` and every layer of
+  the branch reuses it;
 * **token-wise routing** (``token``): each layer routes each token itself; ``topk_idx`` is ``(B, L, k)``.
+
+Dense and expert sub-modules take the same call, ``module(x, route)`` (the FFN also ``mask``), as Mixtral's sparse
+block is a drop-in for the MLP: the dense ones ignore ``route``; ``routed`` says whether the output depends on it.
 
 Expert parameters are stored stacked, ``(E, ...)``, so indexing them always produces a gradient for the whole
 tensor (zeros for the experts nobody chose): every parameter receives a gradient at every step and DDP with
@@ -28,10 +33,45 @@ from torch import Tensor, nn
 
 from .dropout import Dropout
 from .inputs import RoutingInfo
+from .routing import ROUTINGS, RoutingSpec, routing_spec
 
-ROUTING_TYPES: tuple[str, ...] = ("none", "token", "task", "text", "text_task", "multi", "multi_task")
-STATE_ROUTING_TYPES: tuple[str, ...] = ("task", "text", "text_task", "multi", "multi_task")
-POSITIONS: tuple[str, ...] = ("query", "kv", "ffn")
+# what a cross-modal layer (``layers.CrossModalLayer``) can replace with experts ...
+EXPERT_SLOTS: dict[str, str] = {
+    "query": "W_q of the visual->text cross-attention (reads the visual tokens)",
+    "key": "W_k of the cross-attention (reads the text tokens)",
+    "value": "W_v of the cross-attention (reads the text tokens)",
+    "out": "W_o of the cross-attention (reads the attended visual tokens)",
+    "ffn": "the visual FFN sub-layer, LayerNorm included",
+}
+# ... and the tokens its token-wise router can decide for
+ROUTER_TOKENS: dict[str, str] = {
+    "visual": "the layer's visual input tokens (the cross-attention queries)",
+    "text": "the instruction tokens (the cross-attention keys and values)",
+    "ffn_input": "the FFN's input tokens (after the self-attention)",
+}
+
+
+@dataclass(frozen=True)
+class PositionSpec:
+    """One ``moe.position``: the sub-modules of every cross-modal layer that become experts, and which tokens a
+    token-wise router (``moe.routing=token``) routes there (one decision per token must fit every replaced slot)."""
+
+    replaces: tuple[str, ...]  # EXPERT_SLOTS names
+    tokens: str  # ROUTER_TOKENS name
+
+    def __post_init__(self) -> None:
+        unknown = [s for s in self.replaces if s not in EXPERT_SLOTS]
+        if not self.replaces or unknown:
+            raise ValueError(f"a MoE position replaces one or more of {', '.join(EXPERT_SLOTS)}; got {self.replaces}")
+        if self.tokens not in ROUTER_TOKENS:
+            raise ValueError(f"unknown router tokens {self.tokens!r}; valid: {', '.join(ROUTER_TOKENS)}")
+
+
+POSITIONS: dict[str, PositionSpec] = {
+    "query": PositionSpec(replaces=("query",), tokens="visual"),
+    "kv": PositionSpec(replaces=("key", "value"), tokens="text"),
+    "ffn": PositionSpec(replaces=("ffn",), tokens="ffn_input"),
+}
 BALANCE_REDUCTIONS: tuple[str, ...] = ("mean", "sum", "release")
 INIT_STD = 0.02  # BERT's initializer_range
 
@@ -54,8 +94,7 @@ class MoEConfig:
     balance_reduction: str = "mean"
 
     def __post_init__(self) -> None:
-        if self.routing not in ROUTING_TYPES:
-            raise ValueError(f"unknown MoE routing {self.routing!r}; valid choices: {', '.join(ROUTING_TYPES)}")
+        routing_spec(self.routing)
         if self.position not in POSITIONS:
             raise ValueError(f"unknown MoE position {self.position!r}; valid choices: {', '.join(POSITIONS)}")
         if self.balance_reduction not in BALANCE_REDUCTIONS:
@@ -65,17 +104,30 @@ class MoEConfig:
             raise ValueError(f"need 1 <= top_k <= num_experts, got top_k={self.top_k}, num_experts={self.num_experts}")
 
     @property
+    def routing_spec(self) -> RoutingSpec:
+        return ROUTINGS[self.routing]
+
+    @property
+    def position_spec(self) -> PositionSpec:
+        return POSITIONS[self.position]
+
+    @property
     def enabled(self) -> bool:
-        return self.routing != "none"
+        return self.routing_spec.granularity != "dense"
 
     @property
     def token_wise(self) -> bool:
-        return self.routing == "token"
+        return self.routing_spec.granularity == "token"
 
     @property
     def state_adaptive(self) -> bool:
-        """One routing decision per sample per step per branch (everything but ``token`` and ``none``)."""
-        return self.routing in STATE_ROUTING_TYPES
+        """One routing decision per sample per step per branch (a per-sample routing feature)."""
+        return self.routing_spec.granularity == "sample"
+
+    @property
+    def experts(self) -> tuple[str, ...]:
+        """The ``EXPERT_SLOTS`` every cross-modal layer fills with experts (none for a dense model)."""
+        return self.position_spec.replaces if self.enabled else ()
 
     @classmethod
     def from_any(cls, cfg: MoEConfig | Mapping[str, Any] | None) -> MoEConfig:
@@ -249,7 +301,7 @@ class _PerSampleExperts(torch.autograd.Function):
 
 
 class MoELinear(nn.Module):
-    """``E`` experts ``Linear(in, out)`` replacing one projection (``W_q``, or ``W_k`` / ``W_v``).
+    """``E`` experts ``Linear(in, out)`` replacing one projection (``W_q``, ``W_k`` / ``W_v``, ``W_o``).
 
     Per-sample routing: because an expert is linear, ``sum_k w_k (W_k x + b_k) = (sum_k w_k W_k) x + sum_k w_k b_k``;
     we mix the k chosen weights of each sample into one ``(B, out, in)`` matrix and run a single batched matmul
@@ -257,6 +309,8 @@ class MoELinear(nn.Module):
     ``E <= B k``, else a gather of the k chosen — so it stays bounded as ``E`` grows.
     Token routing groups rows by expert instead (Mixtral style).
     """
+
+    routed = True
 
     def __init__(self, in_features: int, out_features: int, num_experts: int) -> None:
         super().__init__()
@@ -273,8 +327,9 @@ class MoELinear(nn.Module):
         """Expert ``e`` alone on rows ``x`` (..., in)."""
         return F.linear(x, self.weight[e], self.bias[e])
 
-    def forward(self, x: Tensor, route: RoutingInfo) -> Tensor:
+    def forward(self, x: Tensor, route: RoutingInfo | None) -> Tensor:
         """``x`` (B, L, in); ``route.topk_idx`` (B, k) per sample or (B, L, k) per token."""
+        route = _needed(route)
         if route.topk_idx.dim() == x.dim():
             return self._forward_tokens(x, route)
         out = _PerSampleExperts.apply(x, self.weight, self.bias, route.topk_idx, route.topk_weight)
@@ -296,6 +351,8 @@ class MoEFFN(nn.Module):
     once on its rows: ``k`` times the dense FFN work whatever ``E`` is. Padding rows (``mask``) are skipped.
     """
 
+    routed = True
+
     def __init__(self, hidden_size: int, ffn_size: int, num_experts: int, dropout: float, eps: float) -> None:
         super().__init__()
         self.hidden_size, self.num_experts, self.eps = hidden_size, num_experts, eps
@@ -308,8 +365,9 @@ class MoEFFN(nn.Module):
         h = self.fc2.expert(e, F.gelu(self.fc1.expert(e, x)))
         return self.norm.expert(e, x + self.dropout(h))
 
-    def forward(self, x: Tensor, route: RoutingInfo, mask: Tensor | None = None) -> Tensor:
+    def forward(self, x: Tensor, route: RoutingInfo | None, mask: Tensor | None = None) -> Tensor:
         """``x`` (B, L, H); per-sample ``route`` (B, k) applies to all of a sample's tokens; ``mask`` (B, L)."""
+        route = _needed(route)
         idx, w = route.topk_idx, route.topk_weight
         if idx.dim() == 2:  # per sample -> every token inherits its sample's experts
             idx = idx.unsqueeze(1).expand(-1, x.shape[1], -1)
@@ -336,6 +394,12 @@ class ExpertLayerNorm(nn.Module):
 
     def expert(self, e: int, x: Tensor) -> Tensor:
         return F.layer_norm(x, x.shape[-1:], self.weight[e], self.bias[e], self.eps)
+
+
+def _needed(route: RoutingInfo | None) -> RoutingInfo:
+    if route is None:
+        raise RuntimeError("an MoE module needs a routing decision: its position's router has not run before it")
+    return route
 
 
 def _row_mask(route: RoutingInfo) -> Tensor | None:
@@ -386,13 +450,14 @@ def expert_parameters(module: nn.Module) -> list[tuple[str, nn.Parameter]]:
 
 __all__ = [
     "BALANCE_REDUCTIONS",
+    "EXPERT_SLOTS",
     "POSITIONS",
-    "ROUTING_TYPES",
-    "STATE_ROUTING_TYPES",
+    "ROUTER_TOKENS",
     "ExpertLayerNorm",
     "MoEConfig",
     "MoEFFN",
     "MoELinear",
+    "PositionSpec",
     "Router",
     "balance_loss",
     "balance_objective",
