@@ -34,7 +34,7 @@ from samenav.data.episode import Episode
 from samenav.sim import geometry as geo
 from samenav.sim.continuous.controller import go_to
 from samenav.sim.continuous.space import AgentState, HouseSpace
-from samenav.sim.continuous.waypoints import WaypointConfig, predict_waypoints
+from samenav.sim.continuous.waypoints import RayCastPredictor, WaypointConfig
 from samenav.sim.continuous.world import ContinuousWorld, to_habitat
 from samenav.sim.env import Candidate, Observation
 from samenav.sim.features import FeatureStore
@@ -143,6 +143,9 @@ class ContinuousNavEnv:
         max_low_level_steps: low-level action budget per episode (VLN-CE: 500).
         waypoints: predictor settings (default ``WaypointConfig()``).
         merge_radius: a waypoint this close to a map node (same floor) is that node.
+        predictor: what proposes the candidates: ``predict(space, floor, xy, views) -> list[Waypoint]``, ``views``
+            the stored panorama the agent sees (default: the ray-cast ``RayCastPredictor(waypoints)``; the learned
+            one: ``waypoint_model.LearnedPredictor.load``).
     """
 
     is_continuous = True
@@ -157,6 +160,7 @@ class ContinuousNavEnv:
         max_low_level_steps: int = MAX_LOW_LEVEL_STEPS,
         waypoints: WaypointConfig | None = None,
         merge_radius: float = 0.75,
+        predictor: Any = None,
     ) -> None:
         if num_views not in (12, 36):
             raise ValueError(f"num_views must be 12 (horizon views) or 36 (whole panorama), got {num_views}")
@@ -166,6 +170,7 @@ class ContinuousNavEnv:
         self.num_views = num_views
         self.max_low_level_steps = int(max_low_level_steps)
         self.waypoint_cfg = waypoints or WaypointConfig()
+        self.predictor = predictor if predictor is not None else RayCastPredictor(self.waypoint_cfg)
         self.merge_radius = float(merge_radius)
         self.graphs = _Graphs()
         self.episodes: list[Episode] = []
@@ -257,12 +262,12 @@ class ContinuousNavEnv:
         k = math.floor(heading % (2 * math.pi) / geo.HEADING_INCREMENT + 0.5) % geo.NUM_HEADINGS
         return k if self.num_views == 12 else k + geo.NUM_HEADINGS  # the horizon row of the 36 views
 
-    def _candidates(self, el: _Element) -> list[Candidate]:
+    def _candidates(self, el: _Element, panorama: np.ndarray) -> list[Candidate]:
         state, space = el.state, el.space
         here = space.position(state)
         out: list[Candidate] = []
         seen: set[str] = {el.current}
-        for k, wp in enumerate(predict_waypoints(space, state.floor, state.xy, self.waypoint_cfg)):
+        for k, wp in enumerate(self.predictor.predict(space, state.floor, state.xy, panorama)):
             xy = np.array([wp.x, wp.y])
             node_id = self._merge(el, xy, wp.floor)
             if node_id is None:
@@ -289,11 +294,15 @@ class ContinuousNavEnv:
                 best, best_d = node_id, d
         return best
 
+    def _panorama(self, el: _Element) -> np.ndarray:
+        """(36, D) view features the agent sees: the stored panorama of the nearest viewpoint in line of sight."""
+        vp = el.space.vp_ids[el.space.nearest_viewpoint(el.state.floor, el.state.xy)]
+        return self.views[el.episode.scan, vp]
+
     def _observe(self, el: _Element) -> Observation:
         state, space = el.state, el.space
-        vp = space.vp_ids[space.nearest_viewpoint(state.floor, state.xy)]
-        feats = self.views[el.episode.scan, vp]
-        if self.num_views == 12:
+        panorama = feats = self._panorama(el)
+        if self.num_views == 12 and len(feats) != geo.NUM_HEADINGS:
             feats = feats[geo.NUM_HEADINGS : 2 * geo.NUM_HEADINGS]
             rel = geo.wrap_angle(geo.VIEW_HEADINGS[: geo.NUM_HEADINGS] - state.heading)
             angles = geo.angle_feature(rel, np.zeros_like(rel), self.angle_feat_size)
@@ -307,7 +316,7 @@ class ContinuousNavEnv:
             position=space.position(state),
             view_feats=feats,
             view_angles=angles,
-            candidates=self._candidates(el),
+            candidates=self._candidates(el, panorama),
         )
 
 

@@ -59,7 +59,7 @@ class GeodesicGrid:
         self._snap = np.stack([self._nearest_free(self.free[f]) for f in range(space.num_floors)])  # (F, H, W)
         self.graph = self._build()
         self.cache_size = cache_size
-        self._fields: OrderedDict[int, np.ndarray] = OrderedDict()
+        self._fields: OrderedDict[int | bytes, np.ndarray] = OrderedDict()
         self._warned = False
 
     # -- construction -------------------------------------------------------------------------------------------
@@ -142,6 +142,58 @@ class GeodesicGrid:
                 self._warned = True
             dz = (floors[bad] - target_floor) * self.space.floor_height
             out[bad] = np.sqrt(((xy[bad] - target_xy[None]) ** 2).sum(1) + dz**2)
+        return out
+
+    def set_field(self, xy: np.ndarray, floors: np.ndarray) -> np.ndarray:
+        """Geodesic distance from the nearest of many points (one multi-source Dijkstra; ObjectNav's view points)."""
+        sources = np.unique(self.nodes(xy, floors))
+        key = sources.tobytes()
+        hit = self._fields.get(key)
+        if hit is not None:
+            self._fields.move_to_end(key)
+            return hit
+        dist = dijkstra(self.graph, directed=False, indices=sources, min_only=True).astype(np.float32)
+        self._fields[key] = dist
+        if len(self._fields) > self.cache_size:
+            self._fields.popitem(last=False)
+        return dist
+
+    def distances_to_set(self, xy: np.ndarray, floors: np.ndarray, target_xy: np.ndarray, target_floors: np.ndarray,
+                         exact_within: float = 0.5) -> np.ndarray:  # fmt: skip
+        """(K,) geodesic distances from points to the nearest of a set of targets: the grid's multi-source field,
+        and the exact straight line to every target within ``exact_within`` metres in sight (what decides a 0.1 m
+        success radius, below the grid's resolution)."""
+        from scipy.spatial import cKDTree
+
+        xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
+        floors = np.asarray(floors, dtype=np.int64).reshape(-1)
+        target_xy = np.asarray(target_xy, dtype=np.float64).reshape(-1, 2)
+        target_floors = np.asarray(target_floors, dtype=np.int64).reshape(-1)
+        if not len(target_xy):
+            raise ValueError(f"scan {self.space.scan}: no targets to measure a distance to")
+        out = self.set_field(target_xy, target_floors)[self.nodes(xy, floors)].astype(np.float64)
+        for f in np.unique(floors).tolist():
+            tsel = np.flatnonzero(target_floors == f)
+            psel = np.flatnonzero(floors == f)
+            if not len(tsel):
+                continue
+            pairs = cKDTree(target_xy[tsel]).query_ball_point(xy[psel], r=exact_within)
+            pi = np.repeat(psel, [len(p) for p in pairs])
+            tj = tsel[np.concatenate([np.asarray(p, dtype=np.int64) for p in pairs])] if len(pi) else pi
+            if not len(pi):
+                continue
+            los = self.space.line_of_sight(f, xy[pi], target_xy[tj])
+            straight = np.hypot(*(xy[pi] - target_xy[tj]).T)
+            np.minimum.at(out, pi[los], straight[los])
+        bad = ~np.isfinite(out)
+        if bad.any():  # a pocket the grid cannot reach: the straight line to the nearest target, loudly once
+            if not self._warned:
+                log.warning("scan %s: %d point(s) unreachable on the free-space grid; using straight-line distances",
+                            self.space.scan, int(bad.sum()))  # fmt: skip
+                self._warned = True
+            for i in np.flatnonzero(bad):
+                dz = (target_floors - floors[i]) * self.space.floor_height
+                out[i] = float(np.sqrt(((target_xy - xy[i]) ** 2).sum(1) + dz**2).min())
         return out
 
     def distance(self, a: tuple[float, float, int], b: tuple[float, float, int]) -> float:

@@ -1,6 +1,7 @@
-"""A privileged reference follower for the continuous env: picks, among the offered waypoints, the one nearest
-(geodesically) to the next reference-path point, so what limits it is only the waypoint predictor, the controller
-and the stairs. Used by the tests (it must mostly succeed) and the benchmark (a policy-free episode rate).
+"""Policy-free drivers of the continuous env. The privileged reference follower picks, among the offered waypoints,
+the one nearest (geodesically) to the next reference-path point, so what limits it is only the waypoint predictor,
+the controller and the stairs; the random control picks uniformly. Used by the tests (the follower must mostly
+succeed, the random choice must not), the benchmark and the predictor comparison of ``train_waypoints``.
 """
 
 from __future__ import annotations
@@ -8,10 +9,12 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
+import numpy as np
+
 from samenav.data.episode import Episode
 from samenav.sim.continuous.env import ContinuousNavEnv, add_positions
 
-__all__ = ["follow_reference"]
+__all__ = ["follow_reference", "random_waypoints"]
 
 
 def follow_reference(
@@ -67,6 +70,26 @@ def follow_reference(
                 continue
             targets.append(best.viewpoint)
         if all(done):
+            break
+        obs = env.step(targets)
+    entries = [{"instr_id": ep.instr_id, "trajectory": [list(t) for t in traj]}
+               for ep, traj in zip(episodes, env.trajectories)]  # fmt: skip
+    return add_positions(env, entries)
+
+
+def random_waypoints(
+    env: ContinuousNavEnv, episodes: Sequence[Episode], rng: np.random.Generator, *, max_steps: int = 20
+) -> list[dict[str, Any]]:
+    """The random control: each high-level step a uniform choice among the offered waypoints and STOP."""
+    obs = env.reset(episodes)
+    done = np.zeros(len(episodes), dtype=bool)
+    for _ in range(max_steps):
+        targets: list[str | None] = []
+        for b, o in enumerate(obs):
+            choice = int(rng.integers(len(o.candidates) + 1)) if not done[b] else 0
+            done[b] |= choice == 0
+            targets.append(None if done[b] else o.candidates[choice - 1].viewpoint)
+        if done.all():
             break
         obs = env.step(targets)
     entries = [{"instr_id": ep.instr_id, "trajectory": [list(t) for t in traj]}

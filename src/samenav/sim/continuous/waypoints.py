@@ -24,7 +24,8 @@ import numpy as np
 
 from samenav.sim.continuous.space import HouseSpace
 
-__all__ = ["Waypoint", "WaypointConfig", "heatmap", "predict_waypoints"]
+__all__ = ["RayCastPredictor", "Waypoint", "WaypointConfig", "free_cells", "heatmap", "nms", "predict_waypoints",
+           "waypoints_from_heat"]
 
 FINE = 0.05  # metres between the clearance checks along a ray
 
@@ -63,8 +64,13 @@ def _angles(cfg: WaypointConfig) -> np.ndarray:
     return np.arange(cfg.num_angles) * (2 * math.pi / cfg.num_angles)
 
 
-def heatmap(space: HouseSpace, floor: int, xy: np.ndarray, cfg: WaypointConfig = WaypointConfig()) -> np.ndarray:
-    """(num_angles, num_distances) waypoint heat at floor-level position ``xy`` (non-learned, see module doc)."""
+def free_cells(
+    space: HouseSpace, floor: int, xy: np.ndarray, cfg: WaypointConfig = WaypointConfig()
+) -> tuple[np.ndarray, np.ndarray]:
+    """(num_angles, num_distances) cells an agent can reach in a straight line (the cell keeps ``clearance`` and
+    the way to it ``path_clearance`` from walls) and the (num_angles,) free-space depth at ``xy``.
+
+    What %Open of a predictor's waypoints counts, and the ray-cast heat map's mask."""
     angles = _angles(cfg)
     depth = space.depth(floor, xy, angles, cfg.max_depth)  # (A,)
     radii = (np.arange(cfg.num_distances) + 1) * cfg.distance_step  # (K,)
@@ -79,7 +85,13 @@ def heatmap(space: HouseSpace, floor: int, xy: np.ndarray, cfg: WaypointConfig =
     need = min(cfg.path_clearance, float(space.clearance_fast(floor, xy[None])[0]) - 0.02)
     way = np.logical_and.accumulate((fine_clear >= need) & (fine[None, :] <= depth[:, None] - need), 1)
     at = np.clip(np.round(radii / FINE).astype(int) - 1, 0, len(fine) - 1)
-    free = way[:, at] & (clear >= cfg.clearance)
+    return way[:, at] & (clear >= cfg.clearance), depth
+
+
+def heatmap(space: HouseSpace, floor: int, xy: np.ndarray, cfg: WaypointConfig = WaypointConfig()) -> np.ndarray:
+    """(num_angles, num_distances) waypoint heat at floor-level position ``xy`` (non-learned, see module doc)."""
+    free, depth = free_cells(space, floor, xy, cfg)
+    radii = (np.arange(cfg.num_distances) + 1) * cfg.distance_step  # (K,)
     target = np.minimum(depth - cfg.clearance, cfg.preferred)[:, None]
     openness = 0.3 + 0.7 * np.minimum(depth, cfg.open_depth)[:, None] / cfg.open_depth
     heat = np.exp(-((radii[None, :] - target) ** 2) / (2 * cfg.sigma**2)) * openness
@@ -113,7 +125,16 @@ def predict_waypoints(
 ) -> list[Waypoint]:
     """Up to ``max_waypoints`` waypoints around ``xy`` (stairs first when a pad is in reach), hottest first."""
     xy = np.asarray(xy, dtype=np.float64).reshape(2)
-    heat = heatmap(space, floor, xy, cfg)
+    return waypoints_from_heat(space, floor, xy, heatmap(space, floor, xy, cfg), cfg)
+
+
+def waypoints_from_heat(
+    space: HouseSpace, floor: int, xy: np.ndarray, heat: np.ndarray, cfg: WaypointConfig = WaypointConfig()
+) -> list[Waypoint]:
+    """NMS of any predictor's (num_angles, num_distances) heat map -> waypoints, with the visible stair pads in
+    reach proposed first (the ray-cast and the learned predictor share this step)."""
+    xy = np.asarray(xy, dtype=np.float64).reshape(2)
+    heat = np.array(heat, dtype=np.float64)
     step = 2 * math.pi / cfg.num_angles
     stairs: dict[tuple[int, int], Waypoint] = {}
     for flight in space.flights:
@@ -129,7 +150,7 @@ def predict_waypoints(
         h = math.atan2(off[0], off[1]) % (2 * math.pi)
         a = round(h / step) % cfg.num_angles
         k = min(cfg.num_distances - 1, max(0, round(dist / cfg.distance_step) - 1))
-        heat[a, k] = 2.0  # above any ray-cast cell: NMS keeps it first
+        heat[a, k] = 2.0  # above any heat-map cell: NMS keeps it first
         stairs[(a, k)] = Waypoint(h, dist, float(c[0]), float(c[1]), flight.other(floor), 2.0, stairs=True)
     out = []
     for a, k in nms(heat, cfg):
@@ -141,3 +162,19 @@ def predict_waypoints(
         out.append(Waypoint(h, r, float(xy[0] + r * math.sin(h)), float(xy[1] + r * math.cos(h)), floor,
                             float(heat[a, k])))  # fmt: skip
     return out
+
+
+class RayCastPredictor:
+    """The default, non-learned predictor behind the ``WaypointPredictor`` interface the env calls."""
+
+    name = "raycast"
+
+    def __init__(self, cfg: WaypointConfig | None = None) -> None:
+        self.cfg = cfg or WaypointConfig()
+
+    def heat(self, space: HouseSpace, floor: int, xy: np.ndarray, views: np.ndarray | None = None) -> np.ndarray:
+        return heatmap(space, floor, np.asarray(xy, dtype=np.float64).reshape(2), self.cfg)
+
+    def predict(self, space: HouseSpace, floor: int, xy: np.ndarray, views: np.ndarray | None = None) -> list[Waypoint]:
+        """Waypoints at ``xy``; ``views`` (the stored panorama the agent sees) is what a learned predictor reads."""
+        return waypoints_from_heat(space, floor, xy, self.heat(space, floor, xy, views), self.cfg)
