@@ -6,7 +6,19 @@ import pytest
 import torch
 import torch.nn.functional as F
 
-from samenav.models import POSITIONS, ROUTINGS, MoEConfig, MoEFFN, MoELinear, Router, RoutingInfo, balance_loss
+from samenav.models import (
+    POSITIONS,
+    ROUTINGS,
+    MoEConfig,
+    MoEFFN,
+    MoELinear,
+    PositionSpec,
+    Router,
+    RoutingInfo,
+    RoutingSpec,
+    balance_loss,
+)
+from samenav.models.layers import FeedForward, Projection
 from samenav.models.moe import balance_objective, combine_balance
 
 
@@ -222,6 +234,51 @@ def test_unknown_moe_key_and_impossible_top_k_fail_clearly() -> None:
         MoEConfig.from_any({"routing": "multi", "num_expert": 8})
     with pytest.raises(ValueError, match="top_k"):
         MoEConfig(routing="multi", num_experts=2, top_k=3)
+
+
+# -- declarations ---------------------------------------------------------------------------------------------------
+@pytest.mark.parametrize(("spec", "message"), [
+    (dict(parts=("visual_median",)), "unknown routing feature parts \\['visual_median'\\]; valid: cls, visual_mean"),
+    (dict(), "reads nothing"),
+    (dict(granularity="token", parts=("cls",)), "'token' routing has no per-sample feature"),
+    (dict(granularity="expert_choice"), "unknown routing granularity 'expert_choice'; valid: dense, sample, token"),
+])
+def test_a_bad_routing_declaration_fails_naming_what_is_wrong(spec: dict, message: str) -> None:
+    with pytest.raises(ValueError, match=message):
+        RoutingSpec(**spec)
+
+
+@pytest.mark.parametrize(("spec", "message"), [
+    (dict(replaces=("output",), tokens="visual"), "replaces one or more of query, key, value, out, ffn"),
+    (dict(replaces=(), tokens="visual"), "replaces one or more of"),
+    (dict(replaces=("ffn",), tokens="ffn"), "unknown router tokens 'ffn'; valid: visual, text, ffn_input"),
+])
+def test_a_bad_position_declaration_fails_naming_what_is_wrong(spec: dict, message: str) -> None:
+    with pytest.raises(ValueError, match=message):
+        PositionSpec(**spec)
+
+
+def test_the_shipped_declarations_read_what_the_paper_says() -> None:
+    assert ROUTINGS["multi"] == RoutingSpec(parts=("visual_mean", "cls"))  # W_m [visual mean; CLS]
+    assert ROUTINGS["task"] == RoutingSpec(task=True)
+    assert [n for n, s in ROUTINGS.items() if s.granularity != "sample"] == ["none", "token"]
+    assert {n: (s.replaces, s.tokens) for n, s in POSITIONS.items()} == {
+        "query": (("query",), "visual"), "kv": (("key", "value"), "text"), "ffn": (("ffn",), "ffn_input")}
+    assert MoEConfig(routing="none", position="kv").experts == ()
+    assert MoEConfig(routing="token", position="kv").experts == ("key", "value")
+
+
+def test_dense_and_expert_blocks_take_the_same_call_and_only_experts_need_a_route() -> None:
+    torch.manual_seed(0)
+    x = torch.randn(2, 3, 8)
+    route = decision(torch.rand(2, 4).softmax(-1), 2)
+    dense, ffn = Projection(8, 8), FeedForward(8, 16, 0.0, 1e-12)
+    assert torch.equal(dense(x, route), dense(x)) and torch.equal(ffn(x, route, None), ffn(x))
+    assert not dense.routed and not ffn.routed and MoELinear.routed and MoEFFN.routed
+    for experts in (MoELinear(8, 8, num_experts=4), MoEFFN(8, 16, num_experts=4, dropout=0.0, eps=1e-12)):
+        assert experts(x, route).shape == x.shape
+        with pytest.raises(RuntimeError, match="needs a routing decision"):
+            experts(x, None)
 
 
 
