@@ -4,6 +4,7 @@ title: "Table 7: MoE balance coefficient lambda"
 paper_label: tab:balance
 row_header: "lambda"
 experiment: balance
+init: pretrained      # the run rows start from the profile's VLN-pretrained checkpoint (docs/tables.md)
 notes:
   - "Same ablation setup as Table 2 with SAME routing; the lambda = 0.8 row is Table 2's SAME run."
   - "Loss = DAgger CE + lambda * balance loss (Switch form N * sum_i F_i D_i)."

@@ -5,8 +5,9 @@ title: "Table 1: DUET (no MoE) trained on different data mixtures"
 paper_label: tab:multitasks
 row_header: "Training data"
 experiment: data_mixture
+init: none            # on purpose: the paper starts Table 1 from LXMERT, not from VLN pretraining
 notes:
-  - "DUET without MoE, initialised without VLN pretraining (the paper starts from LXMERT), DAgger, one task per batch."
+  - "DUET without MoE, DAgger, one task per batch, starting on purpose from no VLN pretraining (`init: none`), as the paper starts this table from LXMERT (a general vision-language model): no `init_from`, the text encoder from the profile's `model.text_init` (null, i.e. random, for the tiny model of `smoke` and `quick` and for `full`'s duet_base; MiniLM for `model=small`), every other weight random."
   - "Every row is evaluated on all three tasks; cells of tasks the row did not train on are zero-shot on held-out data (gray in the paper, italic here)."
   - "The paper renders R2R/REVERIE in Habitat for this table; the procedural world has one renderer, so there is no image-domain gap to reproduce."
   - "ObjectNav-MP3D 'Val' is the held-out (val_unseen) split of the procedural world."

@@ -5,8 +5,9 @@ title: "Table 4: all tasks in the discrete environment"
 paper_label: tab:discrete
 row_header: "Method"
 experiment: main
+init: pretrained      # the run rows start from the profile's VLN-pretrained checkpoint (docs/tables.md)
 notes:
-  - "SAME vs the multi-task DUET baseline (ScaleVLN-dagger: the same training without MoE), both tuned on the seven-task mixture ScaleVLN : R2R : RxR-EN : CVDN : REVERIE : SOON : ObjectNav = 10:1:1:1:1:1:2, one task per batch, DAgger, lambda = 0.8."
+  - "SAME vs the multi-task DUET baseline (ScaleVLN-dagger: the same training without MoE), both starting from the profile's VLN-pretrained checkpoint (as both start from ScaleVLN's pretrained DUET in the paper) and tuned on the seven-task mixture ScaleVLN : R2R : RxR-EN : CVDN : REVERIE : SOON : ObjectNav = 10:1:1:1:1:1:2, one task per batch, DAgger, lambda = 0.8."
   - "The other rows are published numbers of other methods (separate models per task, then MT-RCM and NaviLLM as unified models); they are not rerun."
   - "'Val' of CVDN and ObjectNav is the held-out (val_unseen) split; 'Test unseen' is the procedural world's test split, scored locally (the paper's test numbers come from leaderboards)."
 groups:

@@ -4,6 +4,7 @@ title: "Table 3: MoE expert position"
 paper_label: tab:moe_position
 row_header: "MoE experts position"
 experiment: moe_position
+init: pretrained      # the run rows start from the profile's VLN-pretrained checkpoint (docs/tables.md)
 notes:
   - "Same ablation setup as Table 2 with SAME routing; the visual-query row is Table 2's SAME run (identical configuration, identical numbers in the paper)."
   - "Query and key/value experts are Linear(h, h); FFN experts are full FFNs (more parameters per expert)."

@@ -4,9 +4,10 @@ title: "Table 2: MoE routing conditions"
 paper_label: tab:moe_type
 row_header: "Routing condition"
 experiment: moe_routing
+init: pretrained      # every run row but 'same_wo_pretrain' starts from the profile's VLN-pretrained checkpoint
 notes:
   - "Ablation setup shared by Tables 2, 3, 6 and 7: multi-task tuning on R2R, REVERIE and ObjectNav (the three tasks these tables report), 8 experts top-2 on the visual query, DAgger, one task per batch, lambda = 0.8, VLN-pretrained initialisation. Its SAME row is one run, reused by the other three tables (the paper prints identical numbers there)."
-  - "'w/o Pretrain' changes only the initialisation: the paper starts from LXMERT instead of VLN-pretrained (ScaleVLN) weights. The pretraining stage (MLM + SAP) is not implemented here, so the row differs from SAME only as far as the implemented initialisation allows: no `init_from` checkpoint and a randomly initialised text encoder (`model.text_init=null`) instead of the profile's. With the `smoke` and `quick` profiles (tiny model, random init) the two rows have identical configurations (run `quick` with `model=small`, whose text encoder starts from MiniLM, to separate them); with `full` SAME can be given a ScaleVLN checkpoint through `init_from`."
+  - "'w/o Pretrain' changes only the initialisation. The other rows start from the checkpoint of the profile's VLN pretraining stage (`python -m samenav.pretrain`: MLM, MRC, SAP and OG on the training houses, docs/pretraining.md; MoE rows upcycle its dense weights), as SAME starts from ScaleVLN's pretrained DUET. 'w/o Pretrain' starts from no VLN pretraining: no `init_from`, every weight random, the text encoder included (`model.text_init=null`). The paper's starts from LXMERT, a general vision-language model, which has no counterpart here."
 groups:
   - {label: "R2R (Val Unseen)", split: val_unseen, task: r2r, metrics: [tl, ne, sr, spl]}
   - {label: "REVERIE (Val Unseen)", split: val_unseen, task: reverie, metrics: [tl, ne, sr, spl]}
@@ -44,6 +45,7 @@ rows:
   - id: same_wo_pretrain
     label: "  SAME w/o pretrain"
     overrides: [init_from=null, model.text_init=null]
+    init: none
     note: "initialisation only; see the notes"
     paper: [[14.71, 4.66, 59.05, 49.02], [14.19, 6.26, 38.43, 32.40], [19.93, 3.08, 70.94, 38.48]]
 figure_metrics: [sr, spl]

@@ -4,6 +4,7 @@ title: "Table 6: training schema (algorithm x batch composition)"
 paper_label: tab:schema
 row_header: "Algorithm, batch"
 experiment: schema
+init: pretrained      # the run rows start from the profile's VLN-pretrained checkpoint (docs/tables.md)
 notes:
   - "Same ablation setup as Table 2 with SAME routing; the DAgger + sequential row is Table 2's SAME run."
   - "Imitation = teacher-forced rollouts only; DAgger = teacher-forced (weight 0.2) + sampled rollouts with expert labels. Mix = tasks mixed inside a batch; Sequential = one task per batch."

@@ -60,10 +60,11 @@ def test_inprocess_launcher_composes_the_row_like_the_cli(specs, tmp_path: Path,
     import samenav.train.run as train_run
     from samenav.tables.reproduce import reproduce
 
-    seen = []
+    seen, starts = [], []
 
     def probe(cfg):
         seen.append((cfg.moe.balance_coef, Path(cfg.paths.output_dir), cfg.moe.routing, cfg.model.hidden_size))
+        starts.append(cfg.init_from)
         if cfg.moe.balance_coef == 0.5:
             raise RuntimeError("loss is NaN at step 3")
         out = Path(cfg.paths.output_dir)
@@ -71,12 +72,16 @@ def test_inprocess_launcher_composes_the_row_like_the_cli(specs, tmp_path: Path,
         return {}
 
     monkeypatch.setattr(train_run, "train", probe)
+    start = tmp_path / "policy.pt"  # the rows' pretrained initialisation (the probe never loads it)
+    start.write_bytes(b"")
     opts = parse_options(["launcher=inprocess", "tables=[balance]", "only=[balance/lambda_0_2,balance/lambda_0_5]",
-                          f"runs_dir={tmp_path / 'runs'}", f"results_dir={tmp_path / 'results'}"])  # fmt: skip
+                          f"runs_dir={tmp_path / 'runs'}", f"results_dir={tmp_path / 'results'}",
+                          f"pretrained={start}"])  # fmt: skip
     summary = reproduce(opts, log=lambda _: None)
     run_dir = tmp_path / "runs" / "smoke" / "balance" / "lambda_0_2" / "seed0"
     assert seen[0] == (0.2, run_dir, "multi", 64)  # the row's override, its run folder, +experiment=balance, smoke
     assert [s[0] for s in seen] == [0.2, 0.5]
+    assert starts == [str(start.resolve())] * 2  # `init: pretrained`: the sweep's checkpoint
     assert [r["status"] for r in summary.ran] == ["done", "failed"]
     assert "loss is NaN at step 3" in summary.ran[1]["reason"]
     rows = {r.row.id: r.status for r in summary.tables[0].rows}
@@ -114,8 +119,10 @@ def test_stopping_reproduce_stops_its_training_jobs(tmp_path: Path, jobs: int) -
         "time.sleep(120)\n"
     )
     env = {**os.environ, "PYTHONPATH": f"{tmp_path}{os.pathsep}{os.environ.get('PYTHONPATH', '')}"}
+    (tmp_path / "policy.pt").write_bytes(b"")  # the rows' pretrained initialisation (never loaded by the sleeper)
     cmd = [sys.executable, "-m", "samenav.tables.reproduce", "train_module=sleeper", "tables=[balance]",
-           f"jobs={jobs}", f"runs_dir={tmp_path / 'runs'}", f"results_dir={tmp_path / 'results'}"]  # fmt: skip
+           f"jobs={jobs}", f"runs_dir={tmp_path / 'runs'}", f"results_dir={tmp_path / 'results'}",
+           f"pretrained={tmp_path / 'policy.pt'}"]  # fmt: skip
     parent = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.time() + 90
     while len(list(tmp_path.glob("child-*.pid"))) < jobs and time.time() < deadline:

@@ -78,6 +78,7 @@ def _minimal() -> dict:
         "title": "T",
         "paper_label": "tab:t",
         "experiment": "balance",
+        "init": "pretrained",
         "groups": [{"label": "R2R", "split": "val_unseen", "task": "r2r", "metrics": ["sr", "spl"]}],
         "rows": [
             {"id": "a", "label": "A", "overrides": ["moe.balance_coef=0.2"], "paper": [[1.0, 2.0]]},
@@ -100,6 +101,11 @@ def _minimal() -> dict:
         (lambda d: d["claims"][0]["best"].update(key="val_unseen/r2r/tl"), "not a column"),
         (lambda d: d["claims"][0].update(worst=d["claims"][0]["best"]), "exactly one of best"),
         (lambda d: d.pop("experiment"), "need 'experiment'"),
+        (lambda d: d.pop("init"), "run rows need 'init'"),
+        (lambda d: d.update(init="scalevln"), "t.yaml.init: expected one of pretrained, none, got 'scalevln'"),
+        (lambda d: d["rows"][0].update(init="lxmert"), "rows[a].init: expected one of pretrained, none"),
+        (lambda d: d["rows"][0].update(overrides=["init_from=x.pt"]), "rows[a]: 'init: pretrained' gives the row"),
+        (lambda d: d["rows"][0].update(overrides=None, paper_only=True, init="none"), "only a run row says"),
     ],
 )
 def test_malformed_specs_fail_naming_the_field(mutate, message: str) -> None:
@@ -119,3 +125,25 @@ def test_file_name_and_reuse_targets_are_checked(tmp_path: Path) -> None:
     (tmp_path / "t.yaml").write_text(yaml.safe_dump(data))
     with pytest.raises(SpecError, match="no row t/nope"):
         load_specs(tmp_path)
+
+
+def test_every_run_row_says_what_it_starts_from(specs: dict[str, TableSpec]) -> None:
+    """Tables 2-4, 6 and 7 start from the VLN-pretrained checkpoint, except "SAME w/o pretrain"; Table 1 from none
+    (the paper starts it from LXMERT); a reused row starts where its source does; a paper-only row is never run."""
+    inits = {(s.id, r.id): r.init for s in specs.values() for r in s.rows}
+    for (table, rid), init in inits.items():
+        row = specs[table].row(rid)
+        if row.paper_only:
+            assert init is None, (table, rid)
+        elif row.reuse is not None:
+            assert init == inits[row.reuse], (table, rid)
+        elif table == "data_mixture" or (table, rid) == ("moe_routing", "same_wo_pretrain"):
+            assert init == "none", (table, rid)
+        else:
+            assert init == "pretrained", (table, rid)
+    assert inits["moe_position", "query"] == inits["full", "r2r"] == inits["continuous", "same"] == "pretrained"
+    # a row-level init overrides the table's; one without inherits it
+    data = _minimal()
+    data["rows"][0]["init"] = "none"
+    spec = parse_spec(data, "t.yaml")
+    assert (spec.init, spec.row("a").init, spec.row("b").init) == ("pretrained", "none", "pretrained")

@@ -135,6 +135,25 @@ class SeedRun:
         return episode_sample(self.metrics[key], (self.episodes or {}).get(key))
 
     @property
+    def init(self) -> dict[str, Any] | None:
+        """What the run's weights started from: ``reproduce``'s record (``mode`` pretrained | none, the checkpoint and
+        its pretraining config key), else the run's own config (``init_from``); None where neither says. The text
+        encoder's start (``model.text_init``) is added from the run's config where it has one."""
+        config = self.info.get("config")
+        config = config if isinstance(config, Mapping) else None
+        if isinstance(self.record.get("init"), Mapping):
+            out = dict(self.record["init"])
+        elif config is not None and "init_from" in config:
+            start = config.get("init_from")
+            out = {"mode": "none"} if start is None else {"mode": "checkpoint", "checkpoint": str(start)}
+        else:
+            return None
+        model = config.get("model") if config is not None else None
+        if isinstance(model, Mapping) and "text_init" in model:
+            out.setdefault("text_init", model["text_init"])
+        return out
+
+    @property
     def recorded_in(self) -> str | None:
         """The results file this run was read from when its run folder is absent; None for a run read from disk."""
         return self.record.get("recorded_in")
@@ -246,6 +265,7 @@ def recorded_runs(results_dir: Path, specs: Mapping[str, TableSpec], runs_root: 
                 wall = entry.get("wall_time_s")
                 failures = {int(k): str(v) for k, v in entry.get("failures", {}).items()}
                 codes = {int(k): str(v) for k, v in entry.get("code", {}).items()}
+                inits = {int(k): dict(v) for k, v in (entry.get("init") or {}).get("runs", {}).items()}
             except (KeyError, TypeError, ValueError) as e:
                 raise _results_error(path, f"row {entry.get('id', '?')!r}: malformed ({type(e).__name__}: {e})") from e
             if src != (table_id, rid):  # a reusing table: only its own columns' metrics
@@ -253,7 +273,8 @@ def recorded_runs(results_dir: Path, specs: Mapping[str, TableSpec], runs_root: 
                 continue
             for seed, metrics in zip(seeds, per_seed):
                 record = {"recorded_in": str(path), "wall_time_s": wall,
-                          **({"code": codes[seed]} if codes.get(seed, NOT_RECORDED) != NOT_RECORDED else {})}
+                          **({"code": codes[seed]} if codes.get(seed, NOT_RECORDED) != NOT_RECORDED else {}),
+                          **({"init": inits[seed]} if seed in inits else {})}
                 found[(*src, seed)] = SeedRun(seed, run_dir(runs_root, profile, *src, seed), "done", metrics,
                                               record=record)  # fmt: skip
             for seed, reason in failures.items():

@@ -24,6 +24,7 @@ from samenav.tables.spec import TableSpec, source
 
 # What the paper's tables vary between rows (dotted keys of the training config).
 ROW_KEYS = ("moe", "algo", "data.train_tasks", "data.val_tasks", "data.batching", "init_from", "model.text_init")
+_CHECKPOINT = "checkpoint"  # any init_from: `init: pretrained` rows start from one
 _COPY = (METRICS_FILE, "config.json", "routing_eval.json", "routing_val.json", "routing_train.json", ".hydra")
 
 
@@ -31,6 +32,8 @@ def row_signature(cfg: DictConfig) -> str:
     """The row-defining part of a training config, as canonical YAML."""
     picked = {k: OmegaConf.to_container(v) if OmegaConf.is_config(v := OmegaConf.select(cfg, k)) else v
               for k in ROW_KEYS}  # fmt: skip
+    if picked.get("init_from") is not None:  # a start from a checkpoint (which one, the run's own record says)
+        picked["init_from"] = _CHECKPOINT
     return yaml.safe_dump(json.loads(json.dumps(picked, default=str)), sort_keys=True)
 
 
@@ -47,7 +50,9 @@ def row_signatures(specs: Mapping[str, TableSpec], experiment: str, profile: str
             if src is None:
                 continue
             src_spec = specs[src[0]]
-            overrides = [f"profile={profile}", f"+experiment={src_spec.experiment}", *src_spec.row(src[1]).overrides]
+            src_row = src_spec.row(src[1])
+            start = [f"init_from={_CHECKPOINT}"] if src_row.init == "pretrained" else []  # the sweep passes its own
+            overrides = [f"profile={profile}", f"+experiment={src_spec.experiment}", *src_row.overrides, *start]
             out.append((row_signature(compose_config("train", overrides)), src))
     return out
 

@@ -14,7 +14,7 @@ it; the paper's own numbers are judged too, as a check of the transcription.
 from __future__ import annotations
 
 import json
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 from samenav.tables.claims import ClaimResult
@@ -151,6 +151,40 @@ def _recorded(table: TableResult) -> list[str]:
             f"{'; '.join(rows)}"]  # fmt: skip
 
 
+def init_text(init: Mapping[str, Any] | None) -> str:
+    """What a run's weights started from, in words (see :attr:`samenav.tables.collect.SeedRun.init`)."""
+    if init is None:
+        return "not recorded (the run's records predate it)"
+    text_init = f"; text encoder: `model.text_init={init['text_init']}`" if init.get("text_init") is not None else (
+        "; text encoder: random (`model.text_init=null`)" if "text_init" in init else "")  # fmt: skip
+    mode = init.get("mode")
+    if mode == "pretrained":
+        made = f", made by `{init['pretrain']}`" if init.get("pretrain") else ""
+        return f"the pretrained checkpoint `{init.get('key') or '?'}` (`{init.get('checkpoint')}`{made})"
+    if mode == "none":
+        return f"no VLN pretraining (no `init_from`{text_init})"
+    return f"`init_from={init.get('checkpoint')}`{text_init}"
+
+
+def _inits(table: TableResult) -> list[str]:
+    """One note per start the finished runs recorded, naming the rows (and where a run did not start where its
+    spec says, the spec's ``init``)."""
+    groups: dict[str, list[str]] = {}
+    for rr in table.rows:
+        by_text: dict[str, list[int]] = {}
+        off: set[str] = set()  # starts other than the spec's (or not known to be it)
+        for r in rr.runs:
+            if r.status == "done":
+                text = init_text(r.init)
+                by_text.setdefault(text, []).append(r.seed)
+                if r.init is None or r.init.get("mode") != rr.row.init:
+                    off.add(text)
+        for text, seeds in by_text.items():
+            asks = f" [spec: `init: {rr.row.init}`]" if text in off and rr.row.init else ""
+            groups.setdefault(text, []).append(f"{rr.row.label.strip()} (seed {', '.join(map(str, seeds))}){asks}")
+    return [f"initialisation — {text}: {'; '.join(rows)}" for text, rows in groups.items()]
+
+
 def to_markdown(table: TableResult) -> str:
     """The table as GitHub Markdown (group labels over their first column), then claims, failures and notes."""
     spec = table.spec
@@ -198,6 +232,7 @@ def to_markdown(table: TableResult) -> str:
     notes = [*spec.notes, *(f"not yet available — `{k}`: {why}" for k, why in pending.items())]
     notes += [f"{rr.row.label.strip()}: {rr.row.note}" for rr in table.rows if rr.row.note]
     notes += _recorded(table)
+    notes += _inits(table)
     notes += _versions(table)
     if notes:
         lines += ["", "## Notes", "", *(f"- {n}" for n in notes)]
@@ -308,6 +343,8 @@ def to_json(table: TableResult) -> dict[str, Any]:
                 "seeds_done": list(rr.seeds_done),
                 "n": len(rr.seeds_done),
                 "code": {str(r.seed): r.code for r in rr.runs if r.status == "done"},
+                "init": {"spec": rr.row.init, "runs": {str(r.seed): r.init for r in rr.runs
+                                                       if r.status == "done" and r.init is not None}},
                 "failures": {str(s): r for s, r in rr.failures.items()},
                 "wall_time_s": rr.wall_time_s,
                 "cells": {c.key: cell(c) for c in rr.cells},

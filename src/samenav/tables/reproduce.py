@@ -16,6 +16,13 @@ the reason (the tail of its stderr), and the exit status is 1.
 
 A run that was killed after writing ``checkpoints/last.ckpt`` continues from it (``ckpt_path=last``).
 
+Rows whose spec says ``init: pretrained`` start from the VLN-pretrained checkpoint of the profile
+(``init_from=<policy.pt>``), resolved when the sweep starts: the cached run of ``python -m samenav.pretrain
+profile=quick`` for ``quick`` (``profile=smoke cache=true`` for ``smoke``), pretrained in this process first if it is
+not there yet; ``full`` takes the cached ``profile=full cache=true`` run but never pretrains at paper size here (make it
+on GPUs, or give ``pretrained=<policy.pt>``). Each run's ``run.json`` records the checkpoint and its pretraining
+config key, and the tables name them.
+
 On a cluster, ``hydra_launcher=submitit_slurm`` (the optional ``slurm`` extra) sends each job through that Hydra
 launcher as a one-job multirun (``python -m samenav.train -m ... hydra.sweeper.params=null hydra.sweep.dir=<run
 dir>``); ``jobs=N`` keeps N of them queued at once and launcher settings go in ``train_overrides``
@@ -29,7 +36,9 @@ tables still show every row), jobs (parallel subprocesses), timeout_s, force (re
 the plan), collect_only (render from what exists), launcher, train_overrides (appended to every training command;
 default ``[logger=csv]``, e.g. ``train_overrides=[logger=csv,trainer=gpu]``), train_module (default samenav.train),
 specs_dir, runs_dir, results_dir, import_from, allow_mixed_versions (a table refuses runs from different code
-versions unless this is true; it then names them: exit status 2 and nothing written otherwise).
+versions unless this is true; it then names them: exit status 2 and nothing written otherwise), pretrained (the
+checkpoint ``init: pretrained`` rows start from, instead of the profile's pretraining), pretrain_overrides (appended
+to the profile's pretraining overrides, e.g. ``pretrain_overrides=[trainer=ddp]``; they change its config key).
 """
 
 from __future__ import annotations
@@ -79,6 +88,13 @@ STDOUT_LOG = "reproduce.stdout.log"
 STDERR_LOG = "reproduce.stderr.log"
 _TAIL_LINES = 25
 LAST_CKPT = Path("checkpoints") / "last.ckpt"  # where the trainer keeps the checkpoint `ckpt_path=last` resumes
+# The pretraining run whose cached checkpoint a profile's `init: pretrained` rows start from, and whether a sweep
+# may pretrain it in this process when it is missing (the paper-size one is made on GPUs, never here).
+PRETRAIN_PROFILES: dict[str, tuple[tuple[str, ...], bool]] = {
+    "smoke": (("profile=smoke", "cache=true"), True),
+    "quick": (("profile=quick",), True),
+    "full": (("profile=full", "cache=true"), False),
+}
 
 
 class BadInput(SystemExit):
@@ -111,9 +127,11 @@ class Options:
     runs_dir: Path = ROOT / "experiments" / "runs"
     results_dir: Path = ROOT / "experiments" / "results"
     import_from: Path | None = None
+    pretrained: Path | None = None  # the checkpoint `init: pretrained` rows start from (default: the profile's)
+    pretrain_overrides: tuple[str, ...] = ()  # appended to the profile's pretraining overrides
 
 
-_LISTS = ("seeds", "tables", "only", "train_overrides")
+_LISTS = ("seeds", "tables", "only", "train_overrides", "pretrain_overrides")
 _BOOLS = ("force", "dry_run", "collect_only", "allow_mixed_versions")
 
 
@@ -148,7 +166,7 @@ def _value(key: str, text: str) -> Any:
             return int(text)
         if key == "timeout_s":
             return None if text.lower() in ("null", "none", "") else float(text)
-        if key.endswith("_dir") or key == "import_from":
+        if key.endswith("_dir") or key in ("import_from", "pretrained"):
             return Path(text)
     except ValueError as e:
         raise SystemExit(f"reproduce: {key}={text!r}: {e}") from e
@@ -184,6 +202,77 @@ def parse_options(argv: Sequence[str]) -> Options:
 
 
 @dataclass(frozen=True)
+class PretrainedInit:
+    """The checkpoint ``init: pretrained`` rows start from: ``overrides`` of its cached pretraining run (None when
+    given as ``pretrained=<file>``), whether this process may make it, and what the run records."""
+
+    path: Path
+    overrides: tuple[str, ...] | None
+    make: bool
+
+    @property
+    def key(self) -> str | None:
+        """``<profile>-<config key>`` of the pretraining run (its cache folder's name, or its ``pretrain.json``)."""
+        if self.overrides is not None:
+            return self.path.parent.name
+        summary = self.path.parent / "pretrain.json"
+        try:
+            data = json.loads(summary.read_text())
+            return f"{data.get('profile') or 'custom'}-{data['key']}"
+        except (OSError, ValueError, KeyError, TypeError):
+            return None
+
+    @property
+    def command(self) -> str | None:
+        """The command that makes (or found made) the checkpoint."""
+        return None if self.overrides is None else shlex.join(["python", "-m", "samenav.pretrain", *self.overrides])
+
+    def record(self) -> dict[str, Any]:
+        """What a row's ``run.json`` records (the checkpoint relative to the checkout where it lies inside it)."""
+        shown = self.path.relative_to(ROOT) if self.path.is_relative_to(ROOT) else self.path
+        return {"mode": "pretrained", "checkpoint": str(shown), "key": self.key, "pretrain": self.command}
+
+
+def pretrained_init(opts: Options) -> PretrainedInit:
+    """Where the profile's pretrained checkpoint is (composing its pretraining config; nothing is trained here)."""
+    if opts.pretrained is not None:
+        return PretrainedInit(opts.pretrained.expanduser().resolve(), None, False)
+    if opts.profile not in PRETRAIN_PROFILES:
+        raise SystemExit(f"reproduce: profile {opts.profile!r} has no pretraining for its `init: pretrained` rows; "
+                         f"give pretrained=<policy.pt> (profiles with one: {', '.join(PRETRAIN_PROFILES)})")
+    from samenav.pretrain.run import pretrained_checkpoint
+    from samenav.train.errors import SamenavRunError
+
+    base, make = PRETRAIN_PROFILES[opts.profile]
+    overrides = (*base, *opts.pretrain_overrides)
+    try:
+        return PretrainedInit(pretrained_checkpoint(overrides).resolve(), overrides, make)
+    except SamenavRunError as err:
+        raise SystemExit(f"reproduce: pretrain_overrides={list(opts.pretrain_overrides)}: {err}") from None
+
+
+def ensure_init(init: PretrainedInit, log: Callable[[str], None] = print) -> None:
+    """Make the pretrained checkpoint if this profile may and it is missing; a missing one that may not be made,
+    or a pretraining that fails on its input, stops the sweep before any row is trained (exit status 2)."""
+    if init.path.is_file():
+        return
+    if not init.make:
+        how = (f"make it with `{init.command}` (on GPUs, e.g. with trainer=ddp in pretrain_overrides) or "
+               if init.command else "")  # fmt: skip
+        raise BadInput(f"reproduce: the pretrained checkpoint {init.path} does not exist; {how}give "
+                       "pretrained=<policy.pt> (a pretraining run's or a converted ScaleVLN checkpoint)")  # fmt: skip
+    from samenav.pretrain.run import ensure_pretrained
+    from samenav.train.errors import SamenavRunError
+
+    assert init.overrides is not None
+    log(f"reproduce: pretraining the initialisation of the `init: pretrained` rows: {init.command}")
+    try:
+        ensure_pretrained(list(init.overrides))
+    except SamenavRunError as err:
+        raise BadInput(f"reproduce: pretraining ({init.command}) failed: {err}") from None
+
+
+@dataclass(frozen=True)
 class Job:
     """One training run: a (table, row) source at one seed."""
 
@@ -194,6 +283,7 @@ class Job:
     overrides: tuple[str, ...]  # everything after `python -m samenav.train [-m]`
     module: str = "samenav.train"
     multirun: bool = False
+    init: Mapping[str, Any] = field(default_factory=lambda: {"mode": "none"})  # what the run's weights start from
 
     @property
     def name(self) -> str:
@@ -204,12 +294,18 @@ class Job:
         return [sys.executable, "-m", self.module, *(["-m"] if self.multirun else []), *self.overrides]
 
 
-def row_overrides(spec: TableSpec, row: Row, profile: str, seed: int, extra: Sequence[str] = ()) -> list[str]:
-    """The training overrides of a run row (without ``hydra.run.dir``), its loggers' run named after the row."""
+def row_overrides(spec: TableSpec, row: Row, profile: str, seed: int, extra: Sequence[str] = (),
+                  init_from: Path | None = None) -> list[str]:  # fmt: skip
+    """The training overrides of a run row (without ``hydra.run.dir``), its loggers' run named after the row;
+    ``init_from``: the checkpoint an ``init: pretrained`` row starts from (:func:`plan` passes the sweep's)."""
     from samenav.report.naming import run_name
 
+    if init_from is not None and row.init != "pretrained":
+        raise ValueError(f"{spec.id}/{row.id} is `init: {row.init}`: it takes no init_from")
+    init = [f"init_from={init_from}"] if init_from is not None else []
     names = [f"run_name={run_name('train', seed, spec.id, row.id)}", f"run_group={spec.id}"]
-    return [f"profile={profile}", f"seed={seed}", f"+experiment={spec.experiment}", *row.overrides, *names, *extra]
+    return [f"profile={profile}", f"seed={seed}", f"+experiment={spec.experiment}", *row.overrides, *init, *names,
+            *extra]  # fmt: skip
 
 
 def output_overrides(path: Path, hydra_launcher: str = "") -> tuple[str, ...]:
@@ -223,8 +319,9 @@ def output_overrides(path: Path, hydra_launcher: str = "") -> tuple[str, ...]:
             "hydra.sweep.subdir=.")  # fmt: skip
 
 
-def plan(specs: dict[str, TableSpec], opts: Options) -> tuple[list[Job], list[Job]]:
-    """(jobs to run, finished jobs reused) for the selected tables, each source trained once per seed."""
+def plan(specs: dict[str, TableSpec], opts: Options, init: PretrainedInit | None = None) -> tuple[list[Job], list[Job]]:
+    """(jobs to run, finished jobs reused) for the selected tables, each source trained once per seed; ``init``:
+    the checkpoint of the ``init: pretrained`` rows (default: :func:`pretrained_init`, composed when one is planned)."""
     selected = opts.tables or tuple(specs)
     unknown = [t for t in selected if t not in specs]
     if unknown:
@@ -245,15 +342,20 @@ def plan(specs: dict[str, TableSpec], opts: Options) -> tuple[list[Job], list[Jo
     todo, done = [], []
     for table, rid in sources:
         spec, row = specs[table], specs[table].row(rid)
+        if row.init == "pretrained" and init is None:
+            init = pretrained_init(opts)
+        start = init if row.init == "pretrained" else None
         for seed in opts.seeds:
             path = run_dir(opts.runs_dir, opts.profile, table, rid, seed).resolve()
             found = read_run(path, seed)
             finished = found.status == "done" or found.refused  # a refused record is kept to inspect: force=true
             resume = ("ckpt_path=last",) if not opts.force and not finished and (path / LAST_CKPT).is_file() else ()
             resume += ("overwrite=true",) if opts.force else ()  # the trainer refuses to replace a run otherwise
-            overrides = (*row_overrides(spec, row, opts.profile, seed, opts.train_overrides), *resume,
+            overrides = (*row_overrides(spec, row, opts.profile, seed, opts.train_overrides,
+                                        None if start is None else start.path), *resume,
                          *output_overrides(path, opts.hydra_launcher))  # fmt: skip
-            job = Job(spec, row, seed, path, overrides, opts.train_module, multirun=bool(opts.hydra_launcher))
+            job = Job(spec, row, seed, path, overrides, opts.train_module, multirun=bool(opts.hydra_launcher),
+                      init=start.record() if start is not None else {"mode": "none"})  # fmt: skip
             (done if finished and not opts.force else todo).append(job)
     return todo, done
 
@@ -283,6 +385,7 @@ def _record(job: Job, status: str, started: float, **extra: Any) -> dict[str, An
         "host": platform.node(),
         "python": platform.python_version(),
         "code": code_version(),
+        "init": dict(job.init),
         **extra,
     }
 
@@ -550,11 +653,15 @@ def reproduce(opts: Options, log: Callable[[str], None] = print, command: str | 
     todo, done = plan(specs, opts)
     summary = Summary(reused=len(done))
     log(f"reproduce: profile {opts.profile}, seeds {list(opts.seeds)}: {len(todo)} run(s) to do, {len(done)} reused")
+    _log_inits(todo, done, log)
     if opts.dry_run:
         for job in todo:
             log(f"  {shlex.join(job.command)}")
         return summary
     if not opts.collect_only and todo:
+        start = next((j.init for j in todo if j.init["mode"] == "pretrained"), None)
+        if start is not None:  # before any row: a missing checkpoint stops the sweep here, not in every row
+            ensure_init(pretrained_init(opts), log)
         summary.ran = run_jobs(todo, opts, log)
     selected = opts.tables or tuple(specs)
     try:  # every table is collected before any is written: a refused table overwrites nothing
@@ -576,6 +683,19 @@ def reproduce(opts: Options, log: Callable[[str], None] = print, command: str | 
     for f in summary.failed:
         log(f"  FAILED {f['table']}/{f['row']}/seed{f['seed']}: {(f.get('reason') or '').splitlines()[0]}")
     return summary
+
+
+def _log_inits(todo: Sequence[Job], done: Sequence[Job], log: Callable[[str], None]) -> None:
+    """Say which checkpoint the pretrained rows start from, and which reused runs recorded another start."""
+    start = next((j.init for j in todo if j.init["mode"] == "pretrained"), None)
+    if start is not None:
+        there = "found" if Path(start["checkpoint"]).is_file() else "made when the sweep starts"
+        log(f"reproduce: `init: pretrained` rows start from {start['checkpoint']} ({start['key']}; {there})")
+    for job in done:
+        was = read_run(job.path, job.seed).record.get("init")
+        if isinstance(was, Mapping) and was.get("checkpoint") != job.init.get("checkpoint"):
+            log(f"reproduce: {job.name} is reused but started from {was.get('checkpoint') or 'no checkpoint'}, not "
+                f"{job.init.get('checkpoint') or 'no checkpoint'} (force=true reruns it)")  # fmt: skip
 
 
 def _terminate(signum: int, frame: Any) -> None:

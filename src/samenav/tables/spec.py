@@ -10,6 +10,10 @@ Row kinds:
     * ``reuse: <table>/<row>``: the same configuration as another table's run row (the paper prints identical numbers,
       e.g. the SAME row of Tables 2, 3, 6 and 7) — read from that run, never trained twice;
     * ``paper_only: true``: another method's published numbers, shown for context, never run.
+
+What a run row's weights start from is data too: the spec's ``init`` (``pretrained``: the cached checkpoint of the
+profile's VLN pretraining, resolved when the sweep starts; ``none``: no VLN pretraining), which a run row may
+override with its own ``init`` (Table 2's "SAME w/o pretrain"). A reused row starts where its source does.
 """
 
 from __future__ import annotations
@@ -28,6 +32,7 @@ LOWER_IS_BETTER = frozenset({"ne"})
 NEUTRAL = frozenset({"tl"})
 METRICS = HIGHER_IS_BETTER | LOWER_IS_BETTER | NEUTRAL
 CLAIM_KINDS = ("best", "worst", "better")
+INIT_MODES = ("pretrained", "none")  # a run row starts from the profile's pretrained checkpoint, or from none
 _ID = re.compile(r"^[a-z0-9_]+$")
 
 
@@ -102,6 +107,7 @@ class Row:
     zero_shot: frozenset[str] = frozenset()
     note: str | None = None
     paper: tuple[PaperNumber | None, ...] = ()
+    init: str | None = None  # INIT_MODES: run rows and (after load_specs) reused rows; None for paper-only rows
 
     @property
     def runs(self) -> bool:
@@ -137,6 +143,7 @@ class TableSpec:
     notes: tuple[str, ...] = ()
     figure_metrics: tuple[str, ...] = ()
     row_header: str = "Method"
+    init: str | None = None  # what the run rows start from unless a row says otherwise (INIT_MODES)
     path: Path | None = field(default=None, compare=False)
 
     @property
@@ -222,6 +229,12 @@ def _row(d: Mapping[str, Any], groups: Sequence[Group], where: str) -> Row:
     zero_shot = d.get("zero_shot", [])
     if not isinstance(zero_shot, list):
         raise SpecError(f"{where}.zero_shot: expected a list of task names, got {zero_shot!r}")
+    init = d.get("init")
+    if init is not None and kinds != ["overrides"]:
+        raise SpecError(f"{where}.init: only a run row says what it starts from (a reused row starts where its "
+                        f"source does, a paper-only row is never run)")  # fmt: skip
+    if init is not None and init not in INIT_MODES:
+        raise SpecError(f"{where}.init: expected one of {', '.join(INIT_MODES)}, got {init!r}")
     return Row(
         id=rid,
         label=_text(_need(d, "label", where, (str, float))),
@@ -233,6 +246,7 @@ def _row(d: Mapping[str, Any], groups: Sequence[Group], where: str) -> Row:
         zero_shot=frozenset(zero_shot),
         note=d.get("note"),
         paper=_paper(d.get("paper"), groups, where),
+        init=init,
     )
 
 
@@ -286,6 +300,17 @@ def parse_spec(data: Mapping[str, Any], where: str = "spec") -> TableSpec:
         raise SpecError(f"{where}.rows: duplicate row ids")
     if sum(r.reference for r in rows) > 1:
         raise SpecError(f"{where}.rows: at most one reference row")
+    init = data.get("init")
+    if init is not None and init not in INIT_MODES:
+        raise SpecError(f"{where}.init: expected one of {', '.join(INIT_MODES)}, got {init!r}")
+    if init is None and any(r.runs and r.init is None for r in rows):
+        raise SpecError(f"{where}: run rows need 'init' ({' | '.join(INIT_MODES)}: whether they start from the "
+                        "profile's VLN-pretrained checkpoint), for the table or for each run row")  # fmt: skip
+    rows = tuple(replace(r, init=r.init or init) if r.runs else r for r in rows)
+    for r in rows:
+        if r.init == "pretrained" and any(o.lstrip("+~").startswith("init_from=") for o in r.overrides):
+            raise SpecError(f"{where}.rows[{r.id}]: 'init: pretrained' gives the row its init_from; drop the "
+                            "init_from override (or make the row 'init: none')")  # fmt: skip
     per_task = any("{task}" in g.task for g in groups)
     for r in rows:
         if per_task and not r.task:
@@ -300,6 +325,7 @@ def parse_spec(data: Mapping[str, Any], where: str = "spec") -> TableSpec:
         notes=tuple(data.get("notes", [])),
         figure_metrics=tuple(data.get("figure_metrics", [])),
         row_header=str(data.get("row_header", "Method")),
+        init=init,
     )
     keys = {c.key for c in spec.columns}
     claims = tuple(_claim(c, by_id, keys, f"{where}.claims[{i}]") for i, c in enumerate(data.get("claims", [])))
@@ -334,7 +360,10 @@ def load_specs(specs_dir: Path) -> dict[str, TableSpec]:
                 raise SpecError(f"{spec.path}: rows[{row.id}].reuse: no row {table}/{rid}")
             if not target.row(rid).runs:
                 raise SpecError(f"{spec.path}: rows[{row.id}].reuse: {table}/{rid} is not a run row")
-    return specs
+    # a reused row starts from what its source starts from
+    return {sid: replace(spec, rows=tuple(replace(r, init=specs[r.reuse[0]].row(r.reuse[1]).init)
+                                          if r.reuse is not None else r for r in spec.rows))
+            for sid, spec in specs.items()}  # fmt: skip
 
 
 def run_rows(specs: Mapping[str, TableSpec]) -> Iterator[tuple[TableSpec, Row]]:
