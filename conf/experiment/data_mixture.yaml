@@ -7,16 +7,11 @@
 # rows are not a Cartesian product of ratios, so the sweep runs over conf/experiment/rows/data_mixture/ (one file per
 # row, the same overrides as experiments/specs/data_mixture.yaml).
 defaults:
-  - override /data: r2r_reverie_objnav
+  - base/ablation
   - override /moe/routing: none
-  - override /algo: dagger
+  - _self_
 
 init_from: null            # the paper starts Table 1 from a general vision-language model, not VLN pretraining
-data:
-  batching: sequential
-  # all seven ratios spelled out: a data config's train_tasks merges into seven_tasks', so unlisted tasks would stay in
-  train_tasks: {scalevln: 0, r2r: 1, rxr_en: 0, cvdn: 0, reverie: 1, soon: 0, objnav: 1}
-  val_tasks: [r2r, reverie, objnav]
 
 hydra:
   sweep:

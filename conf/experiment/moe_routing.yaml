@@ -8,20 +8,8 @@
 # sweep runs over conf/experiment/rows/moe_routing/ (one file per row, the same overrides as
 # experiments/specs/moe_routing.yaml).
 defaults:
-  - override /data: r2r_reverie_objnav
-  - override /moe/routing: multi
-  - override /moe/position: query
-  - override /algo: dagger
-
-moe:
-  num_experts: 8
-  top_k: 2
-  balance_coef: 0.8
-data:
-  batching: sequential
-  # all seven ratios spelled out: a data config's train_tasks merges into seven_tasks', so unlisted tasks would stay in
-  train_tasks: {scalevln: 0, r2r: 1, rxr_en: 0, cvdn: 0, reverie: 1, soon: 0, objnav: 1}
-  val_tasks: [r2r, reverie, objnav]
+  - base/ablation
+  - _self_
 
 hydra:
   sweep:

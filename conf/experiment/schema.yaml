@@ -4,20 +4,8 @@
 #   python -m samenav.train +experiment=schema       # reference row: DAgger, sequential (= Table 2's SAME)
 #   python -m samenav.train -m +experiment=schema    # the whole table (2 x 2 = 4 runs)
 defaults:
-  - override /data: r2r_reverie_objnav
-  - override /moe/routing: multi
-  - override /moe/position: query
-  - override /algo: dagger
-
-moe:
-  num_experts: 8
-  top_k: 2
-  balance_coef: 0.8
-data:
-  batching: sequential
-  # all seven ratios spelled out: a data config's train_tasks merges into seven_tasks', so unlisted tasks would stay in
-  train_tasks: {scalevln: 0, r2r: 1, rxr_en: 0, cvdn: 0, reverie: 1, soon: 0, objnav: 1}
-  val_tasks: [r2r, reverie, objnav]
+  - base/ablation
+  - _self_
 
 hydra:
   sweep:

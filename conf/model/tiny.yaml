@@ -14,7 +14,7 @@ vocab_size: 30522
 max_text_len: 512
 type_vocab_size: 2
 max_action_steps: 100
-num_tasks: 8
+num_tasks: ${samenav.num_tasks:}   # rows of the task embedding (samenav.tasks)
 dropout: 0.1
 attn_dropout: 0.1
 feat_dropout: 0.4

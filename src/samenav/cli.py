@@ -20,6 +20,9 @@ def hydra_command(config_name: str, body: Callable[[DictConfig], int | None],
     code of a crash. ``body`` runs only once the config has composed, so an exit 1 before it is a user error; a
     non-zero code ``body`` returns is the command's exit status.
     """
+    from samenav.tasks import register_configs
+
+    register_configs()  # the `task` group (step budgets) comes from the task registry, not a YAML copy
     started = False
 
     @hydra.main(config_path=str(config_path or CONF_DIR), config_name=config_name, version_base="1.3")

@@ -15,8 +15,9 @@ from pathlib import Path
 
 from samenav.data.layout import DataLayout, available_layouts
 from samenav.data.readers import read_episodes
-from samenav.metrics.evaluate import METRIC_KEYS, RXR_KEY_FORMS, SubmissionError, evaluate, match_rxr_ids
+from samenav.metrics.evaluate import RXR_KEY_FORMS, SubmissionError, evaluate, match_rxr_ids
 from samenav.sim.graph import Connectivity
+from samenav.tasks import get_task, task_names
 
 USER_ERRORS = (ValueError, KeyError, OSError)
 
@@ -28,7 +29,7 @@ class ScoreError(Exception):
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(prog="python -m samenav.score", description=__doc__.splitlines()[0])
     parser.add_argument("--data-dir", type=Path, default=Path("."), help="data root laid out like DUET's datasets/")
-    parser.add_argument("--task", required=True, choices=[*METRIC_KEYS, "r2r_ce"])
+    parser.add_argument("--task", required=True, choices=task_names(lambda spec: spec.metrics is not None))
     parser.add_argument("--split", required=True, help="e.g. val_seen, val_unseen (the annotation file's split)")
     parser.add_argument("--preds", required=True, type=Path, help="submission JSON: [{instr_id, trajectory}, ...]")
     parser.add_argument("--layout", default="samenav", choices=available_layouts(),
@@ -62,18 +63,20 @@ def load_predictions(path: Path) -> list:
 
 
 def score(args: argparse.Namespace) -> dict[str, float]:
-    if args.bboxes is not None and args.task != "reverie":
-        raise ValueError("--bboxes only applies to --task reverie")
+    spec = get_task(args.task)
+    if args.bboxes is not None and "bboxes" not in spec.reader_files:
+        takes = [t for t in task_names() if "bboxes" in get_task(t).reader_files]
+        raise ValueError(f"--bboxes only applies to --task {' | '.join(takes)}")
     layout = DataLayout.preset(args.layout, args.data_dir)
     graphs = Connectivity.load(args.connectivity or layout.connectivity)
     annotations = args.annotations or layout.annotations(args.task, args.split)
     episodes = read_episodes(args.task, args.split, layout, annotations=annotations, bboxes=args.bboxes, graphs=graphs)
     preds = load_predictions(args.preds)
     try:
-        if args.task == "rxr_en":
+        if spec.file_format == "rxr":  # RxR's three ways of keying a prediction
             preds, form = match_rxr_ids(preds, episodes)
-            print(f"rxr_en: predictions keyed by {RXR_KEY_FORMS[form]}", file=sys.stderr)
-        if args.task == "r2r_ce":  # low-level paths in the continuous world (a generated data root)
+            print(f"{args.task}: predictions keyed by {RXR_KEY_FORMS[form]}", file=sys.stderr)
+        if spec.continuous:  # low-level paths in the continuous world (a generated data root)
             from samenav.sim.continuous import ContinuousWorld, evaluate_continuous
 
             return evaluate_continuous(episodes, preds, ContinuousWorld(args.data_dir, graphs))

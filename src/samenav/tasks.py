@@ -21,12 +21,14 @@ from typing import Any, Literal, overload
 
 Goal = Literal["path_end", "goal_set"]
 SplLength = Literal["reference", "shortest"]
+Selection = Literal["spl", "goal_progress"]
 # How a task's annotation file is laid out, for the world's writers (``samenav.world.writers.annotations``):
 # json / jsonl: a JSON list / JSON lines; rxr: RxR guide lines (or the SAME release's JSON list, by file suffix);
 # augmentation: ScaleVLN lines (or its R2R-shaped JSON list); vlnce: VLN-CE's gzipped episodes; scenes: a folder of
-# one JSON per scene (ObjectNav).
-FileFormat = Literal["json", "jsonl", "rxr", "augmentation", "vlnce", "scenes"]
-FILE_FORMATS: tuple[str, ...] = ("json", "jsonl", "rxr", "augmentation", "vlnce", "scenes")
+# one JSON per scene (ObjectNav); objectnav: Habitat's ObjectNav-v1 dataset, a gzipped split file and one gzipped
+# content file per scene (ObjectNav-CE).
+FileFormat = Literal["json", "jsonl", "rxr", "augmentation", "vlnce", "scenes", "objectnav"]
+FILE_FORMATS: tuple[str, ...] = ("json", "jsonl", "rxr", "augmentation", "vlnce", "scenes", "objectnav")
 SUBMISSION_EXTRAS: tuple[str, ...] = ("pred_obj_id", "obj_direction")
 SPLITS: tuple[str, ...] = ("train", "val_seen", "val_unseen", "test")  # samenav's split names in metrics keys
 
@@ -50,6 +52,8 @@ class TaskSpec:
         metrics: the scorer of ``samenav.metrics.evaluate.SCORERS`` (``continuous``: the continuous
             environment's); None = never scored (augmentation data).
         spl_length: SPL's L, ``reference`` (the reference path's length) or ``shortest`` (d(start, goal)).
+        selection: its share of the checkpoint-selection score (``samenav.train.results``): ``spl``, or
+            ``goal_progress`` (GP normalised by an oracle's, for a task whose SPL means little: CVDN).
         object_features: the layout key of its object-feature file: the task grounds objects.
         submission: extra fields of its submission entries: ``pred_obj_id`` (``predObjId``), ``obj_direction``
             (SOON's ``obj_heading`` / ``obj_elevation``).
@@ -59,6 +63,7 @@ class TaskSpec:
         world_code: the generator's random-stream id (fixed per task: the world's bytes depend on it).
         continuous: runs in the continuous environment (evaluated zero-shot, never trained on).
         val_splits: its validation splits; () = training data only (augmentation).
+        paper_stats: the paper's words on its data (``samenav.world.stats`` prints them beside the measured ones).
         path: the annotation file's pattern under the data root (``{split}`` filled in) for a task whose
             ``annotations`` key no layout names (a task added after the layouts were written).
     """
@@ -74,6 +79,7 @@ class TaskSpec:
     goal: Goal = "path_end"
     metrics: str | None = "path"
     spl_length: SplLength = "reference"
+    selection: Selection = "spl"
     object_features: str | None = None
     submission: tuple[str, ...] = ()
     reader_files: Mapping[str, str] = field(default_factory=dict)
@@ -81,6 +87,7 @@ class TaskSpec:
     world_code: int | None = None
     continuous: bool = False
     val_splits: tuple[str, ...] = ("val_seen", "val_unseen")
+    paper_stats: str = ""
     path: str | None = None
 
     def __post_init__(self) -> None:
@@ -102,6 +109,8 @@ class TaskSpec:
             raise ValueError(f"{where}: max_tokens must leave room for [CLS] and [SEP], got {self.max_tokens!r}")
         if self.goal not in ("path_end", "goal_set"):
             raise ValueError(f"{where}: goal must be 'path_end' or 'goal_set', got {self.goal!r}")
+        if self.selection not in ("spl", "goal_progress"):
+            raise ValueError(f"{where}: selection must be 'spl' or 'goal_progress', got {self.selection!r}")
         if self.spl_length not in ("reference", "shortest"):
             raise ValueError(f"{where}: spl_length must be 'reference' or 'shortest', got {self.spl_length!r}")
         for extra in self.submission:
@@ -321,29 +330,43 @@ def register_configs() -> None:
 
 # -- the tasks ------------------------------------------------------------------------------------------------------
 # Budgets: DUET / HAMT / SAME defaults (docs/architecture.md, docs/formats.md). World codes: the generators' random
-# streams (they fix the generated world's bytes). The order is the embedding's.
+# streams (they fix the generated world's bytes). Paper statistics: the paper's sections 4.1 and A. The order is the
+# embedding's.
 _READERS = "samenav.data.readers"
 _WORLD = "samenav.world.build"
 for _spec in (
     TaskSpec("r2r", 0, f"{_READERS}.r2r:read_r2r", "r2r", "json", 15, 15, 200,
-             world=f"{_WORLD}:r2r_episodes", world_code=1),
+             world=f"{_WORLD}:r2r_generator", world_code=1,
+             paper_stats="32 words, 7 steps, 10 m"),
     TaskSpec("rxr_en", 1, f"{_READERS}.rxr:read_rxr", "rxr_en", "rxr", 20, 30, 250,
-             world=f"{_WORLD}:rxr_episodes", world_code=2),
+             world=f"{_WORLD}:rxr_generator", world_code=2,
+             paper_stats="long, non-shortest paths"),
     TaskSpec("reverie", 2, f"{_READERS}.reverie:read_reverie", "reverie", "json", 15, 15, 200, goal="goal_set",
              metrics="reverie", object_features="reverie_obj_features", submission=("pred_obj_id",),
-             reader_files={"bboxes": "reverie_bboxes"}, world=f"{_WORLD}:reverie_episodes", world_code=3),
+             reader_files={"bboxes": "reverie_bboxes"}, world=f"{_WORLD}:reverie_generator", world_code=3,
+             paper_stats="21 words, 4-7 steps"),
     TaskSpec("cvdn", 3, f"{_READERS}.cvdn:read_cvdn", "cvdn", "json", 15, 30, 100, goal="goal_set",
-             metrics="cvdn", spl_length="shortest", world=f"{_WORLD}:cvdn_episodes", world_code=5),
+             metrics="cvdn", spl_length="shortest", selection="goal_progress", world=f"{_WORLD}:cvdn_generator",
+             world_code=5, paper_stats="dialog history"),
     TaskSpec("soon", 4, f"{_READERS}.soon:read_soon", "soon", "jsonl", 15, 20, 100, goal="goal_set",
              metrics="soon", spl_length="shortest", object_features="soon_obj_features",
-             submission=("pred_obj_id", "obj_direction"), world=f"{_WORLD}:soon_episodes", world_code=4),
+             submission=("pred_obj_id", "obj_direction"), world=f"{_WORLD}:soon_generator", world_code=4,
+             paper_stats="47 words, 2-21 steps (mean 9.5)"),
     TaskSpec("objnav", 5, f"{_READERS}.objnav:read_objnav", "objnav_dir", "scenes", 20, 30, 200, goal="goal_set",
-             metrics="objnav", world=f"{_WORLD}:objnav_episodes", world_code=6),
+             metrics="objnav", world=f"{_WORLD}:objnav_generator", world_code=6,
+             paper_stats="demos ~20 steps"),
     TaskSpec("r2r_ce", 6, f"{_READERS}.r2r_ce:read_r2r_ce", "r2r_ce", "vlnce", 20, 20, 200, metrics="continuous",
              reader_files={"connectivity": "connectivity_dir"}, continuous=True,
-             world=f"{_WORLD}:r2r_ce_episodes", world_code=7),
+             world=f"{_WORLD}:r2r_ce_generator", world_code=7,
+             paper_stats="R2R in continuous space"),
     TaskSpec("scalevln", 7, f"{_READERS}.scalevln:read_scalevln", "scalevln", "augmentation", 15, 15, 200,
-             metrics=None, val_splits=(), world=f"{_WORLD}:scalevln_episodes", world_code=8),
+             metrics=None, val_splits=(), world=f"{_WORLD}:scalevln_generator", world_code=8,
+             paper_stats="augmentation"),
+    # ObjectNav in continuous space: ObjectNav's embedding row (num_tasks stays 8), Habitat's ObjectNav-v1 files
+    TaskSpec("objnav_ce", 5, f"{_READERS}.objnav_ce:read_objnav_ce", "objnav_ce", "objectnav", 20, 30, 200,
+             goal="goal_set", metrics="continuous", reader_files={"connectivity": "connectivity_dir"},
+             continuous=True, world="samenav.world.episodes.objnav_ce:objnav_ce_generator", world_code=9,
+             path="ObjectNav_CE/{split}/{split}.json.gz", paper_stats="category goals, 500 low-level actions"),
 ):  # fmt: skip
     register_task(_spec)
 del _spec

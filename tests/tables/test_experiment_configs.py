@@ -14,6 +14,7 @@ from hydra.core.override_parser.overrides_parser import OverridesParser
 from omegaconf import OmegaConf
 
 from samenav.tables.spec import TableSpec, source
+from samenav.tasks import register_configs
 
 ROOT = Path(__file__).resolve().parents[2]
 CONF = ROOT / "conf"
@@ -22,6 +23,7 @@ EXPERIMENTS = ("data_mixture", "moe_routing", "moe_position", "main", "schema", 
 
 @pytest.fixture(scope="module")
 def hydra_conf():
+    register_configs()  # the `task` group comes from the task registry (samenav.tasks)
     with initialize_config_dir(config_dir=str(CONF), version_base=None):
         yield
 

@@ -6,12 +6,13 @@ simulator's all-pairs table; the choice is restricted to the map's frontier, the
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Collection, Sequence
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 from samenav.agent.graph_memory import GraphMemory
+from samenav.tasks import GOAL_SET_TASKS
 
 if TYPE_CHECKING:
     from samenav.data.episode import Episode
@@ -19,13 +20,13 @@ if TYPE_CHECKING:
 
 IGNORE_INDEX = -100  # torch's cross-entropy default: steps of finished episodes carry no label
 
-# Tasks whose success is defined by a set of goal viewpoints: the expert heads to (and stops at) the nearest one.
-# Elsewhere the goal is the reference path's end, as in DUET (whose REVERIE/SOON teacher also uses the path end;
-# we follow SAME's recipe and treat every goal viewpoint as the goal for the set-valued tasks).
-GOAL_SET_TASKS: frozenset[str] = frozenset({"reverie", "soon", "cvdn", "objnav"})
+# GOAL_SET_TASKS (``TaskSpec.goal == "goal_set"``): tasks whose success is defined by a set of goal viewpoints; the
+# expert heads to (and stops at) the nearest one. Elsewhere the goal is the reference path's end, as in DUET (whose
+# REVERIE/SOON teacher also uses the path end; we follow SAME's recipe and treat every goal viewpoint as the goal
+# for the set-valued tasks).
 
 
-def goal_viewpoints(episode: Episode, goal_set_tasks: frozenset[str] = GOAL_SET_TASKS) -> tuple[str, ...]:
+def goal_viewpoints(episode: Episode, goal_set_tasks: Collection[str] = GOAL_SET_TASKS) -> tuple[str, ...]:
     """The viewpoints the expert treats as the goal of ``episode`` (empty without annotations: no labels)."""
     if episode.task in goal_set_tasks and episode.goal_vps:
         return tuple(episode.goal_vps)

@@ -27,7 +27,6 @@ from __future__ import annotations
 import contextlib
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
-from types import MappingProxyType
 from typing import TYPE_CHECKING, Literal, Protocol
 
 import numpy as np
@@ -47,6 +46,7 @@ from samenav.models.inputs import (
     TextInputs,
     TextState,
 )
+from samenav.tasks import MAX_STEPS
 
 if TYPE_CHECKING:
     from samenav.data.episode import Episode
@@ -56,19 +56,7 @@ if TYPE_CHECKING:
 Mode = Literal["teacher", "sample", "argmax"]
 MODES: tuple[str, ...] = ("teacher", "sample", "argmax")
 
-# DUET / SAME's step budgets (docs/architecture.md; R2R-CE: its high-level budget; ScaleVLN: as R2R).
-MAX_STEPS: Mapping[str, Mapping[str, int]] = MappingProxyType(
-    {
-        "train": MappingProxyType(
-            {"r2r": 15, "reverie": 15, "cvdn": 15, "soon": 15, "scalevln": 15, "rxr_en": 20, "objnav": 20,
-             "r2r_ce": 20}
-        ),
-        "eval": MappingProxyType(
-            {"r2r": 15, "reverie": 15, "scalevln": 15, "soon": 20, "r2r_ce": 20, "rxr_en": 30, "cvdn": 30,
-             "objnav": 30}
-        ),
-    }
-)  # fmt: skip
+# MAX_STEPS["train" | "eval"][task]: the step budgets of the task registry (``TaskSpec.max_steps_train`` / ``_eval``).
 
 
 class Policy(Protocol):
@@ -113,7 +101,7 @@ class RolloutOutput:
 
 
 def max_steps_for(episodes: Sequence[Episode], train: bool) -> np.ndarray:
-    """Per-element step budget (mixed-task batches keep each task's own)."""
+    """Per-element step budget from the task registry (mixed-task batches keep each task's own)."""
     table = MAX_STEPS["train" if train else "eval"]
     return np.array([table[e.task] for e in episodes], dtype=np.int64)
 

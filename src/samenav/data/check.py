@@ -15,11 +15,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from samenav.data.episode import TASKS
-from samenav.data.layout import ANNOTATION_KEYS, DataLayout, available_layouts, resolve_layout
+from samenav.data.layout import DataLayout, available_layouts, resolve_layout
+from samenav.tasks import TASKS, get_task
 
 SAMPLE_RECORDS = 3  # records read per annotation file (per scene file for ObjectNav)
-OBJECT_FEATURE_TASKS = ("reverie", "soon")
 
 
 @dataclass(frozen=True)
@@ -105,7 +104,7 @@ def _annotations(layout: DataLayout, task: str, split: str, graphs: Any) -> Find
         return Finding(task, split, "annotations", path, "missing", _message(err))
     except (ValueError, KeyError, OSError) as err:
         return Finding(task, split, "annotations", path, "malformed", _message(err))
-    if not episodes and task != "rxr_en":
+    if not episodes and get_task(task).file_format != "rxr":  # RxR guide files may hold no English record
         return Finding(task, split, "annotations", path, "malformed", "no records")
     return Finding(task, split, "annotations", path, "ok", f"first {len(episodes)} episodes read")
 
@@ -136,14 +135,12 @@ def check(
     strict = tasks is not None
     tasks = list(TASKS if tasks is None else tasks)
     for task in tasks:
-        if task not in TASKS:
-            raise ValueError(f"unknown task {task!r}; valid tasks: {', '.join(TASKS)}")
+        get_task(task)
     conn, scans, graphs = _scans(layout)
     out = [conn, _hdf5(layout.path("view_features"), "view features", "", scans, need_all=True)]
     for task in tasks:
-        if task in OBJECT_FEATURE_TASKS:
-            path = layout.object_features(task)
-            assert path is not None
+        path = layout.object_features(task)
+        if path is not None:
             out.append(_hdf5(path, "object features", task, scans, need_all=False))
         asked = splits.get(task) if isinstance(splits, Mapping) else splits
         for split in requested_splits(layout, task, asked, strict):
@@ -157,7 +154,7 @@ def needed_files(layout: DataLayout) -> list[tuple[str, str]]:
 
     def with_splits(task: str) -> str:
         names = layout.task_splits(task)
-        pattern = getattr(layout, ANNOTATION_KEYS[task])
+        pattern = layout.annotation_pattern(task)
         named = layout.files.get(task, {})
         plain = [names[s] for s in names if s not in named]
         spelled = plain[0] if len(plain) == 1 else "{" + ",".join(plain) + "}"
@@ -168,12 +165,11 @@ def needed_files(layout: DataLayout) -> list[tuple[str, str]]:
     rows = [("every task", f"{layout.connectivity_dir}/{{scans.txt,{{scan}}_connectivity.json}}, "
                            f"{layout.view_features}")]  # fmt: skip
     for task in TASKS:
-        files = with_splits(task)
-        if task == "reverie":
-            files += f", {layout.reverie_bboxes}, {layout.reverie_obj_features}"
-        elif task == "soon":
-            files += f", {layout.soon_obj_features}"
-        elif task == "objnav":
+        spec = get_task(task)
+        shared = {"connectivity_dir", "view_features"}  # listed once, in the first row
+        keys = [k for k in (*spec.reader_files.values(), spec.object_features) if k is not None and k not in shared]
+        files = ", ".join([with_splits(task), *(str(getattr(layout, k)) for k in keys)])
+        if spec.file_format == "scenes":
             files += " (one {scan}.json per scene)"
         rows.append((task, files))
     return rows

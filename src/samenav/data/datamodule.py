@@ -27,15 +27,16 @@ import lightning as L
 import numpy as np
 from torch.utils.data import DataLoader
 
-from samenav.data.episode import CONTINUOUS_TASKS, SPLITS, TASKS, Episode
+from samenav.data.episode import Episode
 from samenav.data.layout import DataLayout, resolve_layout
 from samenav.data.sampler import MultiTaskBatches, StepSampler, collate_episodes
+from samenav.tasks import CONTINUOUS_TASKS, OBJECT_TASKS, SPLITS, TASKS, TRAIN_ONLY_TASKS
 
 log = logging.getLogger(__name__)
 
-EVAL_ONLY_TASKS = CONTINUOUS_TASKS  # evaluated in the continuous environment only
-TRAIN_ONLY_TASKS = frozenset({"scalevln"})  # augmentation data has no validation splits
-OBJECT_TASKS = frozenset({"reverie", "soon"})
+# Views of the task registry (samenav.tasks): the continuous tasks are evaluated only, the augmentation has no
+# validation splits, the grounding tasks read object features.
+EVAL_ONLY_TASKS = CONTINUOUS_TASKS
 
 
 class NavResources:
@@ -82,7 +83,7 @@ class NavResources:
         if not self._objects:
             from samenav.sim.features import ObjectStore
 
-            for task in sorted(OBJECT_TASKS):
+            for task in OBJECT_TASKS:
                 path = self.layout.object_features(task)
                 if path is not None and path.is_file():
                     self._objects[task] = ObjectStore(path, cache_size=self.cache_size)
@@ -446,6 +447,9 @@ class NavDataModule(L.LightningDataModule):
 
 
 __all__ = [
+    "EVAL_ONLY_TASKS",
+    "OBJECT_TASKS",
+    "TRAIN_ONLY_TASKS",
     "NavDataModule",
     "NavResources",
     "blind_episode",

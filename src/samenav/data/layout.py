@@ -18,15 +18,15 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
-from samenav.data.episode import SPLITS, TASKS
+from samenav.tasks import SPLITS, TASKS, TaskTable, get_task
 
 # Fields that name one file or folder each (relative to ``root``); ``{split}`` is filled in by ``annotations``.
 PATH_KEYS: tuple[str, ...] = (
     "connectivity_dir", "view_features", "r2r", "scalevln", "rxr_en", "reverie", "reverie_bboxes",
     "reverie_obj_features", "soon", "soon_obj_features", "cvdn", "objnav_dir", "r2r_ce",
 )  # fmt: skip
-# The annotation field of each task (ObjectNav: a folder of one JSON per scene).
-ANNOTATION_KEYS: Mapping[str, str] = {task: "objnav_dir" if task == "objnav" else task for task in TASKS}
+# The annotation field of each task (``TaskSpec.annotations``; ObjectNav: a folder of one JSON per scene).
+ANNOTATION_KEYS: Mapping[str, str] = TaskTable(lambda spec: spec.annotations)
 
 
 def layout_dir() -> Path:
@@ -114,8 +114,7 @@ class DataLayout:
 
     def task_splits(self, task: str) -> dict[str, str]:
         """samenav split -> split name in the file, for every split ``task`` has in this layout."""
-        if task not in TASKS:
-            raise ValueError(f"unknown task {task!r}; valid tasks: {', '.join(TASKS)}")
+        get_task(task)
         names = dict(self.splits.get(task) or {s: s for s in SPLITS})
         return {**names, **{s: self.file_split(task, s) for s in self.files.get(task, {})}}
 
@@ -131,20 +130,28 @@ class DataLayout:
         """The split name in ``task``'s file name (a name not mapped is used as it is)."""
         return (self.splits.get(task) or {}).get(split, split)
 
+    def annotation_pattern(self, task: str) -> str:
+        """The annotation path pattern of ``task`` under ``root``: the layout's key (``TaskSpec.annotations``), or
+        the spec's own ``path`` for a task no layout names."""
+        spec = get_task(task)
+        if spec.annotations in PATH_KEYS:
+            return str(getattr(self, spec.annotations))
+        if spec.path is None:
+            raise ValueError(f"task {task!r}: layout {self.name!r} has no key {spec.annotations!r} and its spec no "
+                             "'path' pattern; give the spec path='<folder>/{split}.json'")  # fmt: skip
+        return spec.path
+
     def annotations(self, task: str, split: str) -> Path:
         """The annotation file (or folder, for ObjectNav) of ``task`` and ``split``."""
-        key = ANNOTATION_KEYS.get(task)
-        if key is None:
-            raise ValueError(f"no annotation layout for task {task!r}; valid tasks: {', '.join(TASKS)}")
         named = self.files.get(task, {}).get(split)
         if named is not None:
             return self.root / named
-        return self.root / getattr(self, key).format(split=self.file_split(task, split))
+        return self.root / self.annotation_pattern(task).format(split=self.file_split(task, split))
 
     def object_features(self, task: str) -> Path | None:
-        """Object feature HDF5 for REVERIE / SOON, None for tasks without objects."""
-        name = {"reverie": self.reverie_obj_features, "soon": self.soon_obj_features}.get(task)
-        return None if name is None else self.root / name
+        """Object feature HDF5 of a grounding task (``TaskSpec.object_features``), None for tasks without objects."""
+        key = get_task(task).object_features
+        return None if key is None else self.path(key)
 
     def path(self, name: str) -> Path:
         if name not in PATH_KEYS:

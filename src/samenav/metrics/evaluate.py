@@ -12,9 +12,10 @@ Per task (keys of the returned dict; rates in percent, lengths and errors in met
   release computes it: the distance to the end of the reference ("trusted") path.
 - ``objnav``: tl, ne, sr, osr, spl, ndtw, sdtw, cls (goal = nearest goal viewpoint; nDTW/CLS against the demo path).
 
-plus ``num_episodes`` and ``missing``. SPL's L is the reference path length for r2r / rxr_en / reverie / objnav
-(DUET) and d(start, goal) for soon / cvdn (their evaluations); ``spl_length`` forces one convention everywhere
-("shortest" is the official R2R definition).
+plus ``num_episodes`` and ``missing``. Each task names its scorer (``TaskSpec.metrics``: a key of :data:`SCORERS`;
+r2r and rxr_en share ``path``) and its SPL convention (``TaskSpec.spl_length``): L is the reference path length for
+r2r / rxr_en / reverie / objnav (DUET) and d(start, goal) for soon / cvdn (their evaluations); ``spl_length`` forces
+one convention everywhere ("shortest" is the official R2R definition).
 
 A missing prediction is scored as a failure: the agent is taken to have stayed at the start (tl 0, ne = d(start,
 goal), gp 0) and every rate (sr, osr, spl, ndtw, sdtw, cls, rgs, rgspl, det_sr, det_spl) is 0; ``missing`` counts
@@ -24,7 +25,7 @@ are errors (``SubmissionError``) naming the prediction.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -34,11 +35,15 @@ from samenav.data.episode import Episode
 from samenav.metrics import navigation as nav
 from samenav.sim.env import TrajectoryError, validate_trajectory
 from samenav.sim.graph import NavGraph
+from samenav.tasks import TaskTable, get_task
 
 __all__ = [
+    "DEFAULT_SPL_LENGTH",
     "METRIC_KEYS",
     "RATE_KEYS",
+    "SCORERS",
     "Prediction",
+    "Scorer",
     "SubmissionError",
     "aggregate",
     "evaluate",
@@ -46,23 +51,12 @@ __all__ = [
     "parse_predictions",
     "score_episode",
     "score_predictions",
+    "scorer",
 ]  # fmt: skip
 
 SplLength = Literal["reference", "shortest"]
 
-METRIC_KEYS: Mapping[str, tuple[str, ...]] = {
-    "r2r": ("tl", "ne", "sr", "osr", "spl", "ndtw", "sdtw", "cls"),
-    "rxr_en": ("tl", "ne", "sr", "osr", "spl", "ndtw", "sdtw", "cls"),
-    "reverie": ("tl", "ne", "sr", "osr", "spl", "ndtw", "sdtw", "cls", "rgs", "rgspl"),
-    "soon": ("tl", "ne", "sr", "osr", "spl", "gp", "det_sr", "det_spl"),
-    "cvdn": ("tl", "ne", "sr", "osr", "spl", "gp"),
-    "objnav": ("tl", "ne", "sr", "osr", "spl", "ndtw", "sdtw", "cls"),
-}
 RATE_KEYS = frozenset({"sr", "osr", "spl", "ndtw", "sdtw", "cls", "rgs", "rgspl", "det_sr", "det_spl"})
-DEFAULT_SPL_LENGTH: Mapping[str, SplLength] = {
-    "r2r": "reference", "rxr_en": "reference", "reverie": "reference", "objnav": "reference",
-    "soon": "shortest", "cvdn": "shortest",
-}  # fmt: skip
 
 
 class SubmissionError(ValueError):
@@ -250,6 +244,117 @@ def _soon_bboxes(ep: Episode) -> dict[str, Mapping[str, Any]]:
     return {str(b["image_id"]): b for b in boxes}
 
 
+def _score_path(ep: Episode, path: list[str], graph: NavGraph, mode: SplLength, **_: Any) -> dict[str, float]:
+    """R2R-style: the goal is the reference end; nDTW / SDTW / CLS against the reference."""
+    return _nav_task(graph, ep, path, [_reference(ep)[-1]], mode, dtw=True)
+
+
+def _score_objnav(ep: Episode, path: list[str], graph: NavGraph, mode: SplLength, **_: Any) -> dict[str, float]:
+    goals = _goal_vps(ep) + list(ep.path[-1:])  # the demo's end counts as a goal too (SAME)
+    return _nav_task(graph, ep, path, goals, mode, dtw=bool(ep.path))
+
+
+def _score_reverie(ep: Episode, path: list[str], graph: NavGraph, mode: SplLength, *, pred_obj_id: str | None = None,
+                   **_: Any) -> dict[str, float]:  # fmt: skip
+    tl = nav.trajectory_length(graph, path)
+    goals = _goal_vps(ep)
+    length = _length(graph, ep, goals, mode)
+    sr = nav.goal_reached(path, goals)
+    rgs = pred_obj_id is not None and ep.obj_id is not None and pred_obj_id == str(ep.obj_id)
+    ref = _reference(ep)
+    ndtw = nav.ndtw(graph, path, ref)  # once: SDTW = success x nDTW
+    return {
+        "tl": tl,
+        "ne": nav.distance_to_goal(graph, path[-1], ref[-1]),
+        "sr": float(sr),
+        "osr": float(nav.goal_visited(path, goals)),
+        "spl": nav.spl(sr, tl, length),
+        "ndtw": ndtw,
+        "sdtw": float(sr) * ndtw,
+        "cls": nav.cls(graph, path, ref),
+        "rgs": float(rgs),
+        "rgspl": nav.spl(rgs, tl, length),
+    }
+
+
+def _score_cvdn(ep: Episode, path: list[str], graph: NavGraph, mode: SplLength, **_: Any) -> dict[str, float]:
+    tl = nav.trajectory_length(graph, path)
+    goals = _goal_vps(ep, "end_panos")
+    sr = nav.goal_reached(path, goals)
+    return {
+        "tl": tl,
+        "ne": nav.distance_to_goal(graph, path[-1], _reference(ep)[-1]),
+        "sr": float(sr),
+        "osr": float(nav.goal_visited(path, goals)),
+        "spl": nav.spl(sr, tl, _length(graph, ep, goals, mode)),
+        "gp": nav.goal_progress(graph, path, goals),
+    }
+
+
+def _score_soon(ep: Episode, path: list[str], graph: NavGraph, mode: SplLength, *,
+                direction: tuple[float, float] | None = None, soon_wrap_heading: bool = True,
+                **_: Any) -> dict[str, float]:  # fmt: skip
+    tl = nav.trajectory_length(graph, path)
+    ref, bboxes, final = _reference(ep), _soon_bboxes(ep), path[-1]
+    dist, idx = graph.dist, graph.index
+    nearest = min(path, key=lambda vp: dist[idx[vp], idx[ref[-1]]])  # first nearest to the reference end
+    goal = final if final in bboxes else ref[-1]
+    ne = nav.distance_to_goal(graph, final, goal)
+    sr = ne < nav.ERROR_MARGIN
+    length = nav.distance_to_goal(graph, ep.start_vp, goal) if mode == "shortest" else nav.path_length(graph, ref)
+    det = (
+        final in bboxes
+        and direction is not None
+        and nav.detection_success(*direction, bboxes[final]["target"], wrap_heading=soon_wrap_heading)
+    )
+    return {
+        "tl": tl,
+        "ne": ne,
+        "sr": float(sr),
+        "osr": float(nav.distance_to_goal(graph, nearest, goal) < nav.ERROR_MARGIN),
+        "spl": nav.spl(sr, tl, length),
+        "gp": nav.distance_to_goal(graph, ep.start_vp, goal) - ne,
+        "det_sr": float(det),
+        "det_spl": nav.spl(det, tl, length),
+    }
+
+
+@dataclass(frozen=True)
+class Scorer:
+    """One way of scoring an episode: its metric keys (in print order) and the per-episode function
+    ``fn(ep, path, graph, spl_length, *, pred_obj_id, direction, soon_wrap_heading) -> {key: score}``."""
+
+    keys: tuple[str, ...]
+    fn: Callable[..., dict[str, float]]
+
+
+# The scorers a TaskSpec.metrics names (the continuous tasks' scorer lives in samenav.sim.continuous).
+SCORERS: dict[str, Scorer] = {
+    "path": Scorer(("tl", "ne", "sr", "osr", "spl", "ndtw", "sdtw", "cls"), _score_path),
+    "reverie": Scorer(("tl", "ne", "sr", "osr", "spl", "ndtw", "sdtw", "cls", "rgs", "rgspl"), _score_reverie),
+    "soon": Scorer(("tl", "ne", "sr", "osr", "spl", "gp", "det_sr", "det_spl"), _score_soon),
+    "cvdn": Scorer(("tl", "ne", "sr", "osr", "spl", "gp"), _score_cvdn),
+    "objnav": Scorer(("tl", "ne", "sr", "osr", "spl", "ndtw", "sdtw", "cls"), _score_objnav),
+}
+
+
+def _scored(spec: Any) -> bool:
+    return spec.metrics in SCORERS
+
+
+# Views of the task registry: each scored task's metric keys and default SPL convention.
+METRIC_KEYS: Mapping[str, tuple[str, ...]] = TaskTable(lambda spec: SCORERS[spec.metrics].keys, _scored)
+DEFAULT_SPL_LENGTH: Mapping[str, SplLength] = TaskTable(lambda spec: spec.spl_length, _scored)
+
+
+def scorer(task: str) -> Scorer:
+    """The scorer of ``task``; tasks this module does not score (continuous, augmentation) are an error."""
+    spec = get_task(task)
+    if spec.metrics not in SCORERS:
+        raise ValueError(f"no metrics for task {task!r}; scored tasks: {', '.join(METRIC_KEYS)}")
+    return SCORERS[spec.metrics]
+
+
 def score_episode(
     task: str,
     ep: Episode,
@@ -262,67 +367,10 @@ def score_episode(
     soon_wrap_heading: bool = True,
 ) -> dict[str, float]:
     """Per-episode scores (rates as 0/1, not percent) of an already validated viewpoint path."""
-    mode = spl_length or DEFAULT_SPL_LENGTH[task]
-    if task in ("r2r", "rxr_en"):
-        return _nav_task(graph, ep, path, [_reference(ep)[-1]], mode, dtw=True)
-    if task == "objnav":
-        goals = _goal_vps(ep) + list(ep.path[-1:])  # the demo's end counts as a goal too (SAME)
-        return _nav_task(graph, ep, path, goals, mode, dtw=bool(ep.path))
-    tl = nav.trajectory_length(graph, path)
-    if task == "reverie":
-        goals = _goal_vps(ep)
-        length = _length(graph, ep, goals, mode)
-        sr = nav.goal_reached(path, goals)
-        rgs = pred_obj_id is not None and ep.obj_id is not None and pred_obj_id == str(ep.obj_id)
-        ref = _reference(ep)
-        ndtw = nav.ndtw(graph, path, ref)  # once: SDTW = success x nDTW
-        return {
-            "tl": tl,
-            "ne": nav.distance_to_goal(graph, path[-1], ref[-1]),
-            "sr": float(sr),
-            "osr": float(nav.goal_visited(path, goals)),
-            "spl": nav.spl(sr, tl, length),
-            "ndtw": ndtw,
-            "sdtw": float(sr) * ndtw,
-            "cls": nav.cls(graph, path, ref),
-            "rgs": float(rgs),
-            "rgspl": nav.spl(rgs, tl, length),
-        }
-    if task == "cvdn":
-        goals = _goal_vps(ep, "end_panos")
-        sr = nav.goal_reached(path, goals)
-        return {
-            "tl": tl,
-            "ne": nav.distance_to_goal(graph, path[-1], _reference(ep)[-1]),
-            "sr": float(sr),
-            "osr": float(nav.goal_visited(path, goals)),
-            "spl": nav.spl(sr, tl, _length(graph, ep, goals, mode)),
-            "gp": nav.goal_progress(graph, path, goals),
-        }
-    if task == "soon":
-        ref, bboxes, final = _reference(ep), _soon_bboxes(ep), path[-1]
-        dist, idx = graph.dist, graph.index
-        nearest = min(path, key=lambda vp: dist[idx[vp], idx[ref[-1]]])  # first nearest to the reference end
-        goal = final if final in bboxes else ref[-1]
-        ne = nav.distance_to_goal(graph, final, goal)
-        sr = ne < nav.ERROR_MARGIN
-        length = nav.distance_to_goal(graph, ep.start_vp, goal) if mode == "shortest" else nav.path_length(graph, ref)
-        det = (
-            final in bboxes
-            and direction is not None
-            and nav.detection_success(*direction, bboxes[final]["target"], wrap_heading=soon_wrap_heading)
-        )
-        return {
-            "tl": tl,
-            "ne": ne,
-            "sr": float(sr),
-            "osr": float(nav.distance_to_goal(graph, nearest, goal) < nav.ERROR_MARGIN),
-            "spl": nav.spl(sr, tl, length),
-            "gp": nav.distance_to_goal(graph, ep.start_vp, goal) - ne,
-            "det_sr": float(det),
-            "det_spl": nav.spl(det, tl, length),
-        }
-    raise ValueError(f"no metrics for task {task!r}; scored tasks: {', '.join(METRIC_KEYS)}")
+    fn = scorer(task).fn
+    mode = spl_length or get_task(task).spl_length
+    return fn(ep, path, graph, mode, pred_obj_id=pred_obj_id, direction=direction,
+              soon_wrap_heading=soon_wrap_heading)  # fmt: skip
 
 
 def score_predictions(
@@ -335,8 +383,7 @@ def score_predictions(
     soon_wrap_heading: bool = True,
 ) -> list[dict[str, Any]]:
     """One row per episode (predictions in file order, then missing episodes): instr_id, missing, the scores."""
-    if task not in METRIC_KEYS:
-        raise ValueError(f"no metrics for task {task!r}; scored tasks: {', '.join(METRIC_KEYS)}")
+    scorer(task)
     if spl_length not in (None, "reference", "shortest"):
         raise ValueError(f"spl_length must be 'reference' or 'shortest', got {spl_length!r}")
     by_id: dict[str, Episode] = {}
@@ -371,7 +418,7 @@ def score_predictions(
 def aggregate(task: str, rows: Sequence[Mapping[str, Any]]) -> dict[str, float]:
     """Means over episodes, rates x 100, plus num_episodes and missing."""
     out: dict[str, float] = {}
-    for key in METRIC_KEYS[task]:
+    for key in scorer(task).keys:
         values = np.asarray([row[key] for row in rows], dtype=np.float64)
         mean = float(np.mean(values)) if len(values) else 0.0
         out[key] = mean * 100 if key in RATE_KEYS else mean

@@ -33,6 +33,9 @@ def wandb_offline() -> bool:
 
 def register_resolvers() -> None:
     from samenav.report.naming import register as register_naming
+    from samenav.tasks import register_configs
+
+    register_configs()  # the `task` group from the task registry and ${samenav.num_tasks:}
 
     if not OmegaConf.has_resolver("samenav.wandb_offline"):
         OmegaConf.register_new_resolver("samenav.wandb_offline", wandb_offline)

@@ -18,6 +18,7 @@ import numpy as np
 import torch
 
 from samenav.data.episode import Episode
+from samenav.tasks import CONTINUOUS_TASKS, MAX_STEPS, get_task
 from samenav.train.results import (
     EPISODES_FILE,
     SCORE_METRIC,
@@ -33,21 +34,22 @@ from samenav.train.routing_stats import RoutingStats
 
 log = logging.getLogger(__name__)
 
-OBJECT_TASKS = frozenset({"reverie", "soon"})
 PROGRESS_EVERY_S = 15.0  # evaluation logs `episodes i/N` at most this often per task and split
 
 
 def submission_entry(
     ep: Episode, trajectory: list[list], obj_id: str | None, direction: tuple[float, float] | None
 ) -> dict[str, Any]:
-    """One prediction in the submission format (REVERIE/SOON add ``predObjId``; SOON its normalised direction)."""
+    """One prediction in the submission format, with the task's extras (``TaskSpec.submission``): ``predObjId``
+    (REVERIE, SOON), the normalised object direction (SOON)."""
     entry: dict[str, Any] = {
         "instr_id": ep.instr_id,
         "trajectory": [[vp, float(h), float(e)] for vp, h, e in trajectory],
     }
-    if ep.task in OBJECT_TASKS:
+    extras = get_task(ep.task).submission
+    if "pred_obj_id" in extras:
         entry["predObjId"] = obj_id
-    if ep.task == "soon" and direction is not None:
+    if "obj_direction" in extras and direction is not None:
         from samenav.metrics.navigation import soon_direction
 
         h, e = soon_direction(*direction)
@@ -127,8 +129,6 @@ def random_predictions(
 
 def continuous_world_for(resources: Any, task: str) -> Any:
     """The ``ContinuousWorld`` a continuous task is scored in (None for the discrete tasks)."""
-    from samenav.sim.continuous import CONTINUOUS_TASKS
-
     return resources.continuous_world if task in CONTINUOUS_TASKS else None
 
 
@@ -152,8 +152,9 @@ def score_split(
     zero-shot in the paper (Table 5), so they get no selection-score contribution (None). ``per_episode``, when
     given, receives one line per episode (:func:`samenav.train.results.episode_rows`); their means are the numbers.
     """
-    from samenav.metrics import METRIC_KEYS, RATE_KEYS, aggregate, score_predictions
-    from samenav.sim.continuous import CONTINUOUS_TASKS, evaluate_continuous
+    from samenav.metrics import RATE_KEYS, aggregate, score_predictions
+    from samenav.metrics.evaluate import scorer
+    from samenav.sim.continuous import evaluate_continuous
 
     predictions = list(predictions)
     if task in CONTINUOUS_TASKS:
@@ -166,11 +167,11 @@ def score_split(
         rows = score_predictions(task, episodes, predictions, graphs)
         metrics = aggregate(task, rows)
         if per_episode is not None:
-            per_episode.extend(episode_rows(split, task, rows, METRIC_KEYS[task], RATE_KEYS))
+            per_episode.extend(episode_rows(split, task, rows, scorer(task).keys, RATE_KEYS))
     flat = {metric_key(split, task, k): float(v) for k, v in metrics.items()}
     if task in CONTINUOUS_TASKS:
         return flat, None
-    oracle = oracle_goal_progress(episodes, graphs) if task == "cvdn" else None
+    oracle = oracle_goal_progress(episodes, graphs) if get_task(task).selection == "goal_progress" else None
     return flat, normalised_spl(task, metrics, oracle)
 
 
@@ -257,9 +258,7 @@ def evaluate_all(
 
 
 def eval_max_steps(task_cfg: Mapping[str, Any] | None, tasks: Sequence[str]) -> dict[str, int]:
-    """Evaluation step budget per task: the ``task`` config, else DUET / SAME's (``rollout.MAX_STEPS``)."""
-    from samenav.agent.rollout import MAX_STEPS
-
+    """Evaluation step budget per task: the ``task`` config, else the task's own (``TaskSpec.max_steps_eval``)."""
     out = {}
     for task in tasks:
         value = (task_cfg or {}).get(task, {}).get("max_steps_eval")

@@ -9,9 +9,9 @@ Selection score (``{split}/score``): the mean over evaluated tasks of a 0-100 "n
 perfect agent on every task:
 
 * tasks with a path-efficiency metric use SPL as printed (already in [0, 100]);
-* CVDN has no meaningful SPL (its goal is a region reached by dialog), so it uses goal progress normalised by the
-  progress of an oracle that ends at the nearest goal viewpoint: ``100 * mean GP / mean d(start, nearest end)``.
-  It can be negative (moving away from the goal), like GP itself.
+* CVDN (``TaskSpec.selection = "goal_progress"``) has no meaningful SPL (its goal is a region reached by dialog),
+  so it uses goal progress normalised by the progress of an oracle that ends at the nearest goal viewpoint:
+  ``100 * mean GP / mean d(start, nearest end)``. It can be negative (moving away from the goal), like GP itself.
 
 Provenance (:func:`provenance`, in ``run``): a run is a function of (code, config, seed), so its record names all
 three — the code version (:func:`code_version`), the full composed config with its hash (:func:`config_hash`), the
@@ -38,6 +38,7 @@ from typing import Any
 
 from samenav.atomic import write_atomically
 from samenav.data.episode import Episode
+from samenav.tasks import get_task
 
 SCORE_METRIC = "score"
 RUN_KEY = "run"
@@ -65,7 +66,7 @@ def oracle_goal_progress(episodes: Sequence[Episode], graphs: Mapping[str, Any])
 
 def normalised_spl(task: str, metrics: Mapping[str, float], oracle_gp: float | None = None) -> float:
     """The task's 0-100 contribution to the selection score (see the module docstring)."""
-    if task == "cvdn":
+    if get_task(task).selection == "goal_progress":
         gp = float(metrics.get("gp", 0.0))
         return 100.0 * gp / oracle_gp if oracle_gp and oracle_gp > 0 else 0.0
     return float(metrics.get("spl", 0.0))

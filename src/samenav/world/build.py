@@ -18,21 +18,18 @@ import tempfile
 import time
 from collections import defaultdict
 from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from samenav.data.layout import DataLayout, resolve_layout
+from samenav.tasks import WORLD_TASKS, TaskSpec, get_task, resolve
 from samenav.world.camera import Camera, VisualVocabulary
 from samenav.world.config import HOUSE_SPLITS, WorldConfig, load_preset, to_config
+from samenav.world.episodes import cvdn, objnav, r2r, reverie, rxr, soon
 from samenav.world.episodes.common import Encoder, HouseContext, quota
-from samenav.world.episodes.cvdn import cvdn_records
-from samenav.world.episodes.objnav import objnav_scene
-from samenav.world.episodes.r2r import r2r_ce_episodes, r2r_records, scalevln_records
-from samenav.world.episodes.reverie import reverie_records
-from samenav.world.episodes.rxr import rxr_records
-from samenav.world.episodes.soon import soon_records
 from samenav.world.graph import HouseGraph
 from samenav.world.house import House, build_house
 from samenav.world.objects import place_objects
@@ -57,14 +54,67 @@ def make_house(cfg: WorldConfig, seed: int, index: int, split: str) -> House:
     return house
 
 
+@dataclass
+class EpisodeRequest:
+    """What a task's world generator (``TaskSpec.world``) gets for one house and split; it returns the records (for
+    ``file_format="scenes"``: the house's scene file, [] for none)."""
+
+    ctx: HouseContext
+    cfg: WorldConfig
+    split: str
+    count: int  # this house's share of the preset's episodes.<task>.<split>
+    next_id: int  # the task's next global record id
+    house: Mapping[str, list[Any]]  # records of this house and split generated so far, by task
+    state: dict[str, Any]  # the task's own counters across houses (CVDN: games)
+
+
+def r2r_generator(req: EpisodeRequest) -> list[Any]:
+    per = req.cfg.instructions_per_path.get("r2r", 3)
+    return r2r.r2r_records(req.ctx, req.count, req.split, req.next_id, per)
+
+
+def r2r_ce_generator(req: EpisodeRequest) -> list[Any]:
+    """R2R paths of the same house and split, re-used in VLN-CE's continuous format."""
+    return r2r.r2r_ce_episodes(req.ctx, list(req.house.get("r2r", []))[: req.count], req.next_id)
+
+
+def reverie_generator(req: EpisodeRequest) -> list[Any]:
+    per = req.cfg.instructions_per_path.get("reverie", 3)
+    return reverie.reverie_records(req.ctx, req.count, req.split, req.next_id, per)
+
+
+def soon_generator(req: EpisodeRequest) -> list[Any]:
+    per = req.cfg.instructions_per_path.get("soon", 3)
+    return soon.soon_records(req.ctx, req.count, req.split, req.next_id, per, req.cfg.camera.soon_max_objects)
+
+
+def rxr_generator(req: EpisodeRequest) -> list[Any]:
+    return rxr.rxr_records(req.ctx, req.count, req.split, req.next_id, req.cfg.rxr_hindi_fraction)
+
+
+def cvdn_generator(req: EpisodeRequest) -> list[Any]:
+    games = req.state.setdefault("games", 0)
+    recs = cvdn.cvdn_records(req.ctx, req.count, req.split, req.next_id, games)
+    req.state["games"] = games + len({r["game_idx"] for r in recs})
+    return recs
+
+
+def objnav_generator(req: EpisodeRequest) -> list[Any]:
+    return objnav.objnav_scene(req.ctx, req.count, req.split, 0)
+
+
+def scalevln_generator(req: EpisodeRequest) -> list[Any]:
+    return r2r.scalevln_records(req.ctx, req.count, req.next_id)
+
+
 class _Annotations:
     """Records per (task, split) with global id counters, written at the end."""
 
     def __init__(self) -> None:
         self.records: dict[tuple[str, str], list[Any]] = defaultdict(list)
-        self.objnav: dict[str, dict[str, list[Any]]] = defaultdict(dict)  # split -> scan -> scene file
+        self.scenes: dict[str, dict[str, dict[str, list[Any]]]] = defaultdict(lambda: defaultdict(dict))
         self.next_id: dict[str, int] = defaultdict(int)
-        self.games = 0
+        self.state: dict[str, dict[str, Any]] = defaultdict(dict)
 
     def add(self, task: str, split: str, recs: list[Any]) -> list[Any]:
         self.records[(task, split)].extend(recs)
@@ -72,64 +122,62 @@ class _Annotations:
         return recs
 
 
+def _generated_here(spec: TaskSpec, house_split: str, split: str, cfg: WorldConfig) -> bool:
+    """Augmentation tasks (no validation splits) live in the augmentation houses, or without them in the training
+    houses' train split; every other task in every ordinary house."""
+    if house_split == "scalevln":
+        return not spec.val_splits
+    if spec.val_splits:
+        return True
+    return split == "train" and not cfg.houses.get("scalevln", 0)
+
+
 def _house_episodes(ctx: HouseContext, cfg: WorldConfig, ann: _Annotations, share: dict[str, tuple[int, int]]) -> None:
-    """All tasks' records of one house. ``share[split] = (house position in its split, houses in the split)``."""
-    per = cfg.instructions_per_path
-    if ctx.house.split == "scalevln":  # augmentation-only houses
-        i, n = share["train"]
-        ann.add("scalevln", "train", scalevln_records(ctx, quota(cfg.count("scalevln", "train"), n, i),
-                                                      ann.next_id["scalevln"]))  # fmt: skip
-        return
+    """All tasks' records of one house. ``share[split] = (house position in its split, houses in the split)``.
+
+    Generators run in the order of their random streams (``TaskSpec.world_code``): R2R-family tasks share the
+    house's used (start, goal) pairs, so the order is part of what fixes the world's bytes."""
+    specs = sorted((get_task(t) for t in WORLD_TASKS), key=lambda spec: spec.world_code or 0)
     for split in EPISODE_SPLITS[ctx.house.split]:
         i, n = share[split]
-
-        def count(task: str, split: str = split, i: int = i, n: int = n) -> int:
-            return quota(cfg.count(task, split), n, i)
-
-        r2r = ann.add("r2r", split, r2r_records(ctx, count("r2r"), split, ann.next_id["r2r"], per.get("r2r", 3)))
-        ce = r2r_ce_episodes(ctx, r2r[: count("r2r_ce")], ann.next_id["r2r_ce"])
-        ann.add("r2r_ce", split, ce)
-        ann.add(
-            "reverie",
-            split,
-            reverie_records(ctx, count("reverie"), split, ann.next_id["reverie"], per.get("reverie", 3)),
-        )
-        ann.add(
-            "soon",
-            split,
-            soon_records(
-                ctx, count("soon"), split, ann.next_id["soon"], per.get("soon", 3), cfg.camera.soon_max_objects
-            ),
-        )
-        ann.add(
-            "rxr_en", split, rxr_records(ctx, count("rxr_en"), split, ann.next_id["rxr_en"], cfg.rxr_hindi_fraction)
-        )
-        cvdn = ann.add("cvdn", split, cvdn_records(ctx, count("cvdn"), split, ann.next_id["cvdn"], ann.games))
-        ann.games += len({r["game_idx"] for r in cvdn})
-        scene = objnav_scene(ctx, count("objnav"), split, 0)
-        if scene:
-            ann.objnav[split][ctx.house.scan] = scene
-        if split == "train" and not cfg.houses.get("scalevln", 0):
-            ann.add("scalevln", split, scalevln_records(ctx, count("scalevln"), ann.next_id["scalevln"]))  # fmt: skip
+        house: dict[str, list[Any]] = {}
+        for spec in specs:
+            if not _generated_here(spec, ctx.house.split, split, cfg):
+                continue
+            assert spec.world is not None
+            req = EpisodeRequest(ctx, cfg, split, quota(cfg.count(spec.name, split), n, i), ann.next_id[spec.name],
+                                 house, ann.state[spec.name])  # fmt: skip
+            recs = house[spec.name] = list(resolve(spec.world)(req))
+            if spec.file_format in ("scenes", "objectnav"):  # a file per scene
+                if recs:
+                    ann.scenes[spec.name][split][ctx.house.scan] = recs
+            else:
+                ann.add(spec.name, split, recs)
 
 
 def _write_annotations(layout: DataLayout, ann: _Annotations, encoder: Encoder) -> dict[str, dict[str, int]]:
     counts: dict[str, dict[str, int]] = defaultdict(dict)
     ce_vocab = vlnce_vocab(ep["instruction"]["instruction_text"] for (t, _), eps in sorted(ann.records.items())
-                           if t == "r2r_ce" for ep in eps)  # fmt: skip
+                           if get_task(t).file_format == "vlnce" for ep in eps)  # fmt: skip
     for (task, split), recs in sorted(ann.records.items()):
         if not recs or split not in layout.task_splits(task):
             continue  # a split the layout's release does not have (SAME ships no RxR test) is not written
         path = layout.annotations(task, split)
-        counts[task][split] = write_task_file(path, task, recs, encode=lambda t: encoder.encode(t, 512),
-                                              ce_vocab=ce_vocab)  # fmt: skip
-    for split, scenes in sorted(ann.objnav.items()):
-        if split not in layout.task_splits("objnav"):
-            continue
-        folder = layout.annotations("objnav", split)
-        for scan, scene in scenes.items():
-            write_json(folder / f"{scan}.json", scene)
-        counts["objnav"][split] = sum(len(s) - 1 for s in scenes.values())
+        counts[task][split] = write_task_file(path, get_task(task).file_format, recs,
+                                              encode=lambda t: encoder.encode(t, 512), ce_vocab=ce_vocab)  # fmt: skip
+    for task, per_split in sorted(ann.scenes.items()):
+        for split, scenes in sorted(per_split.items()):
+            if split not in layout.task_splits(task):
+                continue
+            folder = layout.annotations(task, split)
+            if get_task(task).file_format == "objectnav":  # Habitat's split file and content/{scan}.json.gz
+                from samenav.world.episodes.objnav_ce import write_objnav_ce
+
+                counts[task][split] = write_objnav_ce(folder, {scan: scene[0] for scan, scene in scenes.items()})
+                continue
+            for scan, scene in scenes.items():
+                write_json(folder / f"{scan}.json", scene)
+            counts[task][split] = sum(len(s) - 1 for s in scenes.values())  # element 0: the scene's goal table
     return {t: dict(sorted(s.items())) for t, s in sorted(counts.items())}
 
 

@@ -16,13 +16,13 @@ from typing import Any
 from omegaconf import DictConfig, OmegaConf
 
 from samenav import CONF_DIR
+from samenav.tasks import SPLITS, WORLD_TASKS
 
-SPLITS: tuple[str, ...] = ("train", "val_seen", "val_unseen", "test")
 # val_seen reuses the train houses; "scalevln" (optional) holds extra training-only houses that carry nothing but the
 # ScaleVLN-style augmentation, as ScaleVLN's HM3D houses do
 HOUSE_SPLITS: tuple[str, ...] = ("train", "val_unseen", "test", "scalevln")
 REQUIRED_HOUSE_SPLITS: tuple[str, ...] = ("train", "val_unseen", "test")
-WORLD_TASKS: tuple[str, ...] = ("r2r", "rxr_en", "reverie", "soon", "cvdn", "objnav", "r2r_ce", "scalevln")
+# WORLD_TASKS: the tasks whose spec names a world generator (samenav.tasks); episodes.<task> counts their episodes
 
 
 @dataclass

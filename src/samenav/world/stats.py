@@ -17,22 +17,13 @@ from pathlib import Path
 
 import numpy as np
 
-from samenav.data.episode import SPLITS, TASKS, Episode
+from samenav.data.episode import Episode
 from samenav.data.layout import DataLayout
 from samenav.data.readers import read_episodes
 from samenav.sim.graph import Connectivity
+from samenav.tasks import SPLITS, TASKS, TaskTable
 
-# The paper's dataset statistics (SAME.tex, sections 4.1 and A): words, steps, metres.
-PAPER: dict[str, str] = {
-    "r2r": "32 words, 7 steps, 10 m",
-    "reverie": "21 words, 4-7 steps",
-    "soon": "47 words, 2-21 steps (mean 9.5)",
-    "objnav": "demos ~20 steps",
-    "rxr_en": "long, non-shortest paths",
-    "cvdn": "dialog history",
-    "r2r_ce": "R2R in continuous space",
-    "scalevln": "augmentation",
-}
+PAPER = TaskTable(lambda spec: spec.paper_stats)  # the paper's dataset statistics, per task (TaskSpec.paper_stats)
 
 
 @dataclass
@@ -68,16 +59,16 @@ def task_rows(task: str, layout: DataLayout, graphs: Connectivity) -> list[Row]:
         vocab = {w.strip(".,?!;:").lower() for e in eps for w in e.instruction.split()} - {""}
         rows.append(Row(task, split, len(eps), float(np.mean(words)), float(np.mean(steps)) if steps else 0.0,
                         min(steps, default=0), max(steps, default=0), float(np.mean(metres)) if metres else 0.0,
-                        len(vocab), PAPER.get(task, "")))  # fmt: skip
+                        len(vocab), PAPER[task]))  # fmt: skip
     return rows
 
 
-def collect(root: Path, tasks: Sequence[str] = TASKS) -> list[Row]:
+def collect(root: Path, tasks: Sequence[str] | None = None) -> list[Row]:
     layout = DataLayout(root)
     if not layout.connectivity.is_dir():
         raise FileNotFoundError(f"{root}: no connectivity folder at {layout.connectivity} (not a data root)")
     graphs = Connectivity.load(layout.connectivity)
-    return [row for task in tasks for row in task_rows(task, layout, graphs)]
+    return [row for task in (TASKS if tasks is None else tasks) for row in task_rows(task, layout, graphs)]
 
 
 def format_table(rows: Sequence[Row]) -> str:

@@ -8,12 +8,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from samenav.data.tokenizer import BertTokenizer, default_tokenizer
+from samenav.tasks import get_task
 from samenav.world.camera import Camera
 from samenav.world.graph import HouseGraph
 from samenav.world.house import House, ObjectInstance
 from samenav.world.language.describe import Describer
 
-TASK_CODES = {"r2r": 1, "rxr_en": 2, "reverie": 3, "soon": 4, "cvdn": 5, "objnav": 6, "r2r_ce": 7, "scalevln": 8}
 SPLIT_CODES = {"train": 1, "val_seen": 2, "val_unseen": 3, "test": 4}
 
 
@@ -44,7 +44,8 @@ class HouseContext:
         self.describer = Describer(self.house, self.graph, self.camera)
 
     def rng(self, task: str, split: str, stream: int = 0) -> np.random.Generator:
-        return np.random.default_rng([self.seed, self.house.index, TASK_CODES[task], SPLIT_CODES[split], stream])
+        code = get_task(task).world_code  # the task's random stream (samenav.tasks)
+        return np.random.default_rng([self.seed, self.house.index, code, SPLIT_CODES[split], stream])
 
     @property
     def obj2vps(self) -> dict[int, list[int]]:

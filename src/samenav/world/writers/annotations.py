@@ -86,31 +86,31 @@ def r2r_shaped_augmentation(records: Iterable[Mapping[str, Any]]) -> list[dict[s
 
 def write_task_file(
     path: Path,
-    task: str,
+    file_format: str,
     records: Sequence[dict[str, Any]],
     *,
     encode: Callable[[str], list[int]],
     ce_vocab: Mapping[str, Any],
 ) -> int:
-    """Write one task's split in the format its layout path names (``.json`` / ``.jsonl`` / ``.json.gz``); returns
-    the number of records written. RxR and the augmentation come in two shapes (see ``samenav.data.readers``)."""
-    if task in ("r2r", "reverie", "cvdn"):
+    """Write one task's split in its format (``TaskSpec.file_format``; RxR and the augmentation come in two shapes,
+    chosen by the layout path's suffix, see ``samenav.data.readers``); returns the number of records written."""
+    if file_format == "json":
         write_json(path, records)
-    elif task == "soon":
+    elif file_format == "jsonl":
         write_jsonl(path, records)
-    elif task == "rxr_en":
+    elif file_format == "rxr":
         if path.suffix == ".json":
             records = same_rxr_records(records, encode)
             write_json(path, records)
         else:
             write_jsonl(path, records)
-    elif task == "scalevln":
+    elif file_format == "augmentation":
         if path.suffix == ".json":
             write_json(path, r2r_shaped_augmentation(records))
         else:
             write_jsonl(path, records)
-    elif task == "r2r_ce":
+    elif file_format == "vlnce":
         write_vlnce(path, records, ce_vocab)
-    else:
-        raise ValueError(f"no annotation writer for task {task!r}")
+    else:  # "scenes" folders are written scene by scene (samenav.world.build)
+        raise ValueError(f"no annotation writer for file format {file_format!r}")
     return len(records)
