@@ -7,12 +7,23 @@ from pathlib import Path
 
 import pytest
 import torch
+from model_helpers import make_batch, run_step
 from torch import Tensor
 
 from samenav.agent.rollout import rollout
 from samenav.data.layout import DataLayout
 from samenav.data.readers import read_episodes
-from samenav.models import POSITIONS, ROUTINGS, MoEConfig, MoELinear, PositionSpec, RoutingSpec, build_policy
+from samenav.models import (
+    POSITIONS,
+    ROUTINGS,
+    MoEConfig,
+    MoELinear,
+    PositionSpec,
+    RoutingSpec,
+    build_policy,
+    export_duet_state_dict,
+    load_checkpoint,
+)
 from samenav.models.config import compose_config
 from samenav.models.inputs import TextState
 from samenav.models.moe import expert_parameters
@@ -104,6 +115,21 @@ def test_an_out_position_declared_in_the_test_trains(out_position: None, world, 
     assert all(grads[n].abs().sum() > 0 for n in routers)
     experts = grads["local_branch.layers.0.cross_attn.attn.out.weight"]
     assert (experts.flatten(1).abs().sum(1) > 0).sum() >= 2  # top-2 of 4: more than one expert was trained
+
+
+def test_a_dense_checkpoint_upcycles_into_the_out_experts_and_keeps_the_function(out_position: None) -> None:
+    torch.manual_seed(3)
+    dense = build_policy("tiny").eval()
+    torch.manual_seed(4)
+    moe = build_policy("tiny", moe=MoEConfig(routing="multi", position="out", num_experts=4)).eval()
+    report = load_checkpoint(moe, export_duet_state_dict(dense), source="duet")
+    assert "local_branch.layers.0.cross_attn.attn.out.weight" in report.upcycled  # same key as the dense W_o
+    assert all(".router." in k or ".routing_feature." in k for k in report.missing)
+    batch = make_batch(batch=3)
+    with torch.no_grad():
+        a, _ = run_step(dense, batch)
+        b, _ = run_step(moe, batch)
+    torch.testing.assert_close(a.fused_logits, b.fused_logits, atol=1e-5, rtol=1e-4)
 
 
 def test_declared_names_compose_through_the_config_overrides(toy_routings: None, out_position: None) -> None:
