@@ -1,6 +1,8 @@
 # @package moe
 # SAME's default MoE (paper §3, Tables 3-4): state-adaptive `multi` routing, visual-query experts, 8 experts, top-2.
 # Switch parts from the command line: moe/routing=token  moe/position=ffn  moe.num_experts=16  moe.balance_coef=0.5
+# Each routing / position is a declaration: samenav.models.routing.ROUTINGS (what the router reads),
+# samenav.models.moe.POSITIONS (which sub-modules become experts); docs/extending.md adds one.
 defaults:
   - routing: multi
   - position: query
