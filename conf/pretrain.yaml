@@ -7,6 +7,8 @@ defaults:
   - paths: default
   - hydra: default
   - model: small
+  - optim: adamw           # training's optimizer and schedule nodes, with DUET's pretraining values below
+  - lr_schedule: default
   - trainer: cpu
   - logger: wandb          # wandb (offline unless you logged in) + CSV; logger=csv for CSV only
   - callbacks: default
@@ -57,18 +59,12 @@ proxy:
   mrc_mask_rate: 0.15      # DUET's mrc_mask_prob
   sap_ends: [0.2, 0.4, 0.4]  # SAP walks end at the path end / earlier on the path / off the path (DUET's shares)
 
-optim:                     # DUET / ScaleVLN: AdamW 5e-5, betas (0.9, 0.98), weight decay 0.01, warmup
+optim:                     # DUET / ScaleVLN: AdamW 5e-5, betas (0.9, 0.98), weight decay 0.01, linear decay
   lr: 5.0e-5
   weight_decay: 0.01
   betas: [0.9, 0.98]
-  schedule:
-    name: linear
-    warmup_steps: 0
-    total_steps: null
-    decay_steps: null
-    clock: steps
-    decay_fraction: null
-    final: 0.0
+lr_schedule:
+  name: linear
 
 trainer:
   gradient_clip_val: 5.0   # DUET's pretraining grad_norm

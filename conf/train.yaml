@@ -9,10 +9,12 @@ defaults:
   - model: small
   - moe: default
   - algo: dagger
+  - optim: adamw           # optim.lr, optim.weight_decay, optim.betas (conf/optim/adamw.yaml)
+  - lr_schedule: default   # lr_schedule.name=linear, .warmup_steps, ... (conf/lr_schedule/default.yaml)
   - trainer: cpu
   - logger: wandb          # wandb (offline unless you logged in) + CSV; logger=csv for CSV only
   - callbacks: default
-  - _self_                 # before the profile: a profile's optim / schedule values win over this file's defaults
+  - _self_                 # before the profile: a profile's optim / lr_schedule values win over this file's
   - profile: quick         # smoke | quick | full: world preset, model size and schedule together
 
 task_name: train
@@ -31,15 +33,3 @@ evaluate: true             # evaluate the best checkpoint on every task and spli
 eval_splits: [val_seen, val_unseen, test]
 eval_batch_size: ${data.val_batch_size}
 eval_max_episodes: null    # cap per task and split of the final evaluation (null = every episode)
-optim:
-  lr: 1.0e-5
-  schedule:
-    name: constant          # constant | linear | cosine (decay to final x lr at total_steps)
-    warmup_steps: 0         # linear warmup from lr / warmup_steps
-    total_steps: null       # null = trainer.max_steps
-    decay_steps: null       # null = decay from the end of warmup; N = hold the peak, decay over the last N steps
-    clock: steps            # steps | time: the budget is trainer.max_time, the rate decays over its last decay_fraction
-    decay_fraction: null    # clock=time only: e.g. 0.3 = hold the peak for 70% of max_time, then decay to final x lr
-    final: 0.0
-  weight_decay: 0.01
-  betas: [0.9, 0.999]

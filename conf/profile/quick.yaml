@@ -31,11 +31,11 @@ callbacks:
     every_n_train_steps: 50
 optim:
   lr: 2.0e-3                 # the tiny model from scratch: a high rate after 30 warmup steps
-  schedule:
-    warmup_steps: 30
-    name: linear             # hold 2e-3 for the first 70% of the steps, then decay to 1e-4 as they end
-    clock: steps
-    decay_steps: 540         # the last 30% of trainer.max_steps (change both together)
-    decay_fraction: null
-    final: 0.05
+lr_schedule:
+  warmup_steps: 30
+  name: linear               # hold 2e-3 for the first 70% of the steps, then decay to 1e-4 as they end
+  clock: steps
+  decay_steps: 540           # the last 30% of trainer.max_steps (change both together)
+  decay_fraction: null
+  final: 0.05
 profile_name: quick

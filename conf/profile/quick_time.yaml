@@ -8,9 +8,8 @@ defaults:
 trainer:
   max_steps: 100000
   max_time: "00:00:28:00"
-optim:
-  schedule:
-    clock: time
-    decay_steps: null
-    decay_fraction: 0.3
+lr_schedule:
+  clock: time
+  decay_steps: null
+  decay_fraction: 0.3
 profile_name: quick_time

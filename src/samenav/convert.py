@@ -24,7 +24,7 @@ from typing import Any
 from hydra.errors import InstantiationException
 from omegaconf import OmegaConf
 
-from samenav.models.config import compose_config, instantiate_policy, split_model_override
+from samenav.models.config import build_policy, compose_config, split_model_override
 from samenav.models.weights import (
     SOURCES,
     CheckpointShapeError,
@@ -122,7 +122,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"from the checkpoint's shapes: {override}  ({evidence})")
     cfg = conversion_config(model, [*rest, *(o for o, _ in inferred)], source)
     try:
-        policy = instantiate_policy(cfg)
+        policy = build_policy(cfg.model, cfg.moe)
     except (InstantiationException, TypeError, ValueError) as err:  # hydra wraps the constructor's ValueError
         cause = err.__cause__ or err
         return fail(f"model config {model} with {' '.join(rest + [o for o, _ in inferred]) or 'no overrides'}: "

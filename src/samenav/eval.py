@@ -32,9 +32,9 @@ POLICIES = ("checkpoint", "random")
 
 def load_policy_from_checkpoint(cfg: DictConfig) -> tuple[torch.nn.Module, dict[str, Any]]:
     """The policy of ``cfg.ckpt`` (weights checked against the configuration first) and the checkpoint's config."""
+    from samenav.models.config import build_policy
     from samenav.models.weights import CHECKPOINT_FORMAT
     from samenav.train.checkpoints import check_compatible, load_checkpoint_file, policy_state
-    from samenav.train.module import build_policy
 
     if not cfg.get("ckpt"):
         raise ConfigError("policy=checkpoint needs ckpt=PATH (a .ckpt written by python -m samenav.train); "
@@ -48,7 +48,7 @@ def load_policy_from_checkpoint(cfg: DictConfig) -> tuple[torch.nn.Module, dict[
         model_cfg = OmegaConf.to_container(cfg.model, resolve=True)
         moe_cfg = OmegaConf.to_container(cfg.moe, resolve=True) if cfg.get("moe") is not None else None
     try:
-        policy = build_policy(model_cfg, moe_cfg)  # type: ignore[arg-type]
+        policy = build_policy(model_cfg, moe_cfg)
     except (TypeError, ValueError) as err:
         raise ConfigError(f"model/moe config: {err}") from None
     state = dict(ckpt["state_dict"]) if converted else policy_state(ckpt["state_dict"])

@@ -1,4 +1,4 @@
-"""Config groups through Hydra, the way the trainer builds the policy: ``instantiate(cfg.model, moe=cfg.moe)``."""
+"""Config groups through Hydra, the way the trainer builds the policy: ``build_policy(cfg.model, cfg.moe)``."""
 
 from __future__ import annotations
 
@@ -7,11 +7,10 @@ import itertools
 import pytest
 import torch
 from hydra.errors import HydraException
-from hydra.utils import instantiate
 from model_helpers import make_batch, run_step
 
 from samenav.models import POSITIONS, ROUTINGS, SAMEPolicy
-from samenav.models.config import compose_config
+from samenav.models.config import build_policy, compose_config
 from samenav.models.params import count_composed, count_parameters, main, table
 
 MODELS = ("tiny", "small", "duet_base")
@@ -37,7 +36,7 @@ def test_every_model_routing_and_position_instantiates(model: str, routing: str,
     cfg = compose_config(model, [f"moe/routing={routing}", f"moe/position={position}", "moe.num_experts=4",
                                  "model.text_init=null"])
     with torch.device("meta"):
-        policy = instantiate(cfg.model, moe=cfg.moe)  # the trainer's call, DictConfig moe node included
+        policy = build_policy(cfg.model, cfg.moe)  # the trainer's call, DictConfig moe node included
     assert isinstance(policy, SAMEPolicy) and policy.hidden_size == SIZES[model]
     assert policy.moe_config.routing == routing and policy.moe_config.num_experts == 4
     count = count_parameters(policy)
@@ -50,7 +49,7 @@ def test_every_model_routing_and_position_instantiates(model: str, routing: str,
 def test_every_tiny_combination_takes_a_training_step(routing: str, position: str) -> None:
     cfg = compose_config("tiny", [f"moe/routing={routing}", f"moe/position={position}"])
     torch.manual_seed(0)
-    policy = instantiate(cfg.model, moe=cfg.moe).train()
+    policy = build_policy(cfg.model, cfg.moe).train()
     out, _ = run_step(policy, make_batch(batch=2, num_objects=3))
     loss = out.fused_logits.where(out.fused_logits.isfinite(), 0.0).sum() + 0.8 * out.balance_loss
     loss = loss + out.obj_logits.where(out.obj_logits.isfinite(), 0.0).sum()  # type: ignore[union-attr]
@@ -66,7 +65,7 @@ def test_unknown_routing_group_option_fails_listing_the_options() -> None:
 def test_an_unknown_routing_value_fails_at_instantiation_listing_the_choices() -> None:
     cfg = compose_config("tiny", ["moe.routing=expert_choice"])
     with pytest.raises(Exception, match="valid choices: none, token, task, text, text_task, multi, multi_task"):
-        instantiate(cfg.model, moe=cfg.moe)
+        build_policy(cfg.model, cfg.moe)
 
 
 # -- parameter counts ----------------------------------------------------------------------------------------------

@@ -23,7 +23,7 @@ from samenav.models import (
     load_policy,
     save_policy,
 )
-from samenav.models.policy import load_model_config
+from samenav.models.config import load_model_config
 from samenav.models.weights import convert_state_dict, resolve_text_init
 
 

@@ -46,7 +46,7 @@ def test_pretrain_writes_a_policy_checkpoint_that_fine_tuning_starts_from(pretra
     cfg = compose_config("train", [*TRAIN_FAST, f"data.root={tiny_world}", "moe/routing=none",
                                    f"init_from={pretrained / POLICY_FILE}"], tmp_path / "dense")  # fmt: skip
     module = NavLightningModule(model=cfg.model, moe=cfg.moe, algo=cfg.algo, optim=cfg.optim, tasks=cfg.task,
-                                init_from=cfg.init_from, init_source="samenav")  # fmt: skip
+                                lr_schedule=cfg.lr_schedule, init_from=cfg.init_from, init_source="samenav")
     assert all(torch.equal(module.policy.state_dict()[k], v) for k, v in raw["state_dict"].items())
 
     # end to end: `python -m samenav.train init_from=<run>/policy.pt` (SAME's default MoE upcycles it) trains
@@ -57,7 +57,7 @@ def test_pretrain_writes_a_policy_checkpoint_that_fine_tuning_starts_from(pretra
 
 def test_upcycled_moe_model_equals_the_dense_one(pretrained, world_data):
     from samenav.agent.rollout import rollout
-    from samenav.models.policy import build_policy
+    from samenav.models import build_policy
 
     dense = load_policy(pretrained / POLICY_FILE).eval()
     model = torch.load(pretrained / POLICY_FILE, weights_only=False)["config"]["model"]
@@ -81,7 +81,7 @@ def test_upcycled_moe_model_equals_the_dense_one(pretrained, world_data):
 
 @pytest.mark.parametrize("change", ["hidden_size=32", "vocab_size=1000"])
 def test_init_from_a_checkpoint_of_another_size_names_tensors_and_writes_nothing(change, tiny_world, tmp_path):
-    from samenav.models.policy import build_policy, load_model_config
+    from samenav.models.config import build_policy, load_model_config
     from samenav.train.run import train
 
     key, value = change.split("=")
@@ -101,7 +101,7 @@ def test_init_from_a_checkpoint_of_another_size_names_tensors_and_writes_nothing
 @pytest.mark.slow
 def test_resume_continues_exactly(pretrain_cfg, tmp_path):
     schedule = ["trainer.val_check_interval=2", "callbacks.last.every_n_train_steps=2", "seed=3",
-                "optim.schedule.name=linear", "optim.schedule.total_steps=4", "optim.schedule.warmup_steps=1"]
+                "lr_schedule.name=linear", "lr_schedule.total_steps=4", "lr_schedule.warmup_steps=1"]
     whole = pretrain(pretrain_cfg(tmp_path / "whole", "trainer.max_steps=4", *schedule))
     part = tmp_path / "part"
     pretrain(pretrain_cfg(part, "trainer.max_steps=2", *schedule))

@@ -11,7 +11,7 @@ import pytest
 import torch
 
 from samenav.agent.expert import IGNORE_INDEX
-from samenav.models.policy import build_policy
+from samenav.models import build_policy
 from samenav.pretrain.heads import PretrainHeads
 from samenav.pretrain.tasks import PROXY_TASKS, check_tasks, draw_task, local_labels, run_task, tasks_for
 from samenav.sim.view_classes import ViewClassStore

@@ -310,7 +310,7 @@ def test_reference_follower_mostly_succeeds(ce) -> None:
 
 def test_discrete_policy_runs_zero_shot(ce) -> None:
     from samenav.agent.rollout import rollout
-    from samenav.models.policy import build_policy
+    from samenav.models import build_policy
 
     _, _, world, views = ce
     eps = ce_episodes(ce, ("val_unseen",))[:4]

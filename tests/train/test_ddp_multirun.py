@@ -15,7 +15,7 @@ from samenav.train.run import train
 @pytest.mark.slow
 def test_ddp_spawn_on_two_cpu_processes(train_cfg, tmp_path):
     out = tmp_path / "ddp"
-    time_decay = ["optim.schedule.name=linear", "optim.schedule.clock=time", "optim.schedule.decay_fraction=1.0",
+    time_decay = ["lr_schedule.name=linear", "lr_schedule.clock=time", "lr_schedule.decay_fraction=1.0",
                   "trainer.max_time=00:00:30:00"]  # rank 0's clock is broadcast: the ranks' rates stay equal
     metrics = train(train_cfg(out, "trainer=ddp", "trainer.strategy=ddp_spawn", "trainer.accelerator=cpu",
                               "trainer.devices=2", "trainer.max_steps=2", "trainer.val_check_interval=2",

@@ -1,5 +1,5 @@
 """Learning-rate schedules: warmup, then constant or a decay that reaches its floor at the end of the budget
-(a number of steps, or ``trainer.max_time`` with ``optim.schedule.clock=time``)."""
+(a number of steps, or ``trainer.max_time`` with ``lr_schedule.clock=time``)."""
 
 from __future__ import annotations
 
@@ -13,8 +13,8 @@ from lightning.pytorch.callbacks import Timer
 
 import samenav.train.module as module_mod
 from samenav.train.errors import ConfigError
-from samenav.train.module import budget_used, lr_factor, time_lr_factor
 from samenav.train.run import train
+from samenav.train.schedule import budget_used, lr_factor, time_lr_factor
 
 
 @pytest.mark.parametrize("name", ["constant", "linear", "cosine"])
@@ -51,12 +51,12 @@ def test_constant_without_warmup_is_one():
 
 @pytest.mark.parametrize(("name", "decay_steps"), [("constant", 100), ("linear", 0), ("cosine", -5)])
 def test_decay_steps_without_a_decay_are_refused(name, decay_steps):
-    with pytest.raises(ValueError, match=rf"optim.schedule.decay_steps={decay_steps} needs .* got name='{name}'"):
+    with pytest.raises(ValueError, match=rf"lr_schedule.decay_steps={decay_steps} needs .* got name='{name}'"):
         lr_factor(0, name=name, warmup_steps=0, total_steps=10, decay_steps=decay_steps)
 
 
 def test_an_unknown_schedule_is_named():
-    with pytest.raises(ValueError, match=r"optim.schedule.name: unknown schedule 'step'; valid: constant, linear"):
+    with pytest.raises(ValueError, match=r"lr_schedule.name: unknown schedule 'step'; valid: constant, linear"):
         lr_factor(0, name="step", warmup_steps=0, total_steps=5)
 
 
@@ -72,7 +72,7 @@ def test_the_time_clock_holds_the_peak_then_decays_over_the_last_share_of_max_ti
 
 @pytest.mark.parametrize(("name", "fraction"), [("constant", 0.3), ("linear", 0.0), ("cosine", 1.5)])
 def test_a_time_decay_needs_a_decaying_schedule_and_a_share_of_the_budget(name, fraction):
-    with pytest.raises(ValueError, match=rf"optim.schedule.decay_fraction={fraction} needs .* got name='{name}'"):
+    with pytest.raises(ValueError, match=rf"lr_schedule.decay_fraction={fraction} needs .* got name='{name}'"):
         time_lr_factor(0, 0.0, name=name, warmup_steps=0, decay_fraction=fraction)
 
 
@@ -82,8 +82,8 @@ def test_budget_used_is_the_share_of_max_time_spent_training():
     assert budget_used(timer) == pytest.approx(0.25)
 
 
-TIME_DECAY = ["optim.schedule.name=linear", "optim.schedule.clock=time", "optim.schedule.decay_fraction=0.5",
-              "optim.schedule.final=0.1", "trainer.max_steps=6", "trainer.val_check_interval=6"]  # fmt: skip
+TIME_DECAY = ["lr_schedule.name=linear", "lr_schedule.clock=time", "lr_schedule.decay_fraction=0.5",
+              "lr_schedule.final=0.1", "trainer.max_steps=6", "trainer.val_check_interval=6"]  # fmt: skip
 
 
 def test_a_run_on_the_time_clock_decays_as_its_budget_is_used(train_cfg, tmp_path, monkeypatch):
@@ -104,16 +104,16 @@ def test_a_run_on_the_time_clock_decays_as_its_budget_is_used(train_cfg, tmp_pat
 
 
 @pytest.mark.parametrize(("overrides", "message"), [
-    (["optim.schedule.clock=time", "optim.schedule.name=linear", "optim.schedule.decay_fraction=0.3"],
-     r"optim.schedule.clock=time needs trainer.max_time"),
-    (["optim.schedule.clock=time", "optim.schedule.name=linear", "trainer.max_time=00:00:10:00"],
-     r"optim.schedule.clock=time needs optim.schedule.decay_fraction"),
-    (["optim.schedule.clock=time", "optim.schedule.name=linear", "optim.schedule.decay_steps=3",
-      "trainer.max_time=00:00:10:00"], r"optim.schedule.decay_steps counts steps; with clock=time give decay_frac"),
-    (["optim.schedule.name=linear", "optim.schedule.decay_fraction=0.3"],
-     r"optim.schedule.decay_fraction is a share of the time budget \(clock=time\); with clock=steps give decay_st"),
-    (["optim.schedule.clock=wall"], r"optim.schedule.clock: unknown clock 'wall'; valid: steps, time"),
-    (["optim.schedule.name=step"], r"optim.schedule.name: unknown schedule 'step'"),
+    (["lr_schedule.clock=time", "lr_schedule.name=linear", "lr_schedule.decay_fraction=0.3"],
+     r"lr_schedule.clock=time needs trainer.max_time"),
+    (["lr_schedule.clock=time", "lr_schedule.name=linear", "trainer.max_time=00:00:10:00"],
+     r"lr_schedule.clock=time needs lr_schedule.decay_fraction"),
+    (["lr_schedule.clock=time", "lr_schedule.name=linear", "lr_schedule.decay_steps=3",
+      "trainer.max_time=00:00:10:00"], r"lr_schedule.decay_steps counts steps; with clock=time give decay_frac"),
+    (["lr_schedule.name=linear", "lr_schedule.decay_fraction=0.3"],
+     r"lr_schedule.decay_fraction is a share of the time budget \(clock=time\); with clock=steps give decay_st"),
+    (["lr_schedule.clock=wall"], r"lr_schedule.clock: unknown clock 'wall'; valid: steps, time"),
+    (["lr_schedule.name=step"], r"lr_schedule.name: unknown schedule 'step'"),
 ])  # fmt: skip
 def test_a_bad_schedule_is_refused_before_anything_is_written(train_cfg, tmp_path, overrides, message):
     with pytest.raises(ConfigError, match=message):

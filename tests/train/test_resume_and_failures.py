@@ -34,7 +34,7 @@ from samenav.train.results import read_metrics
 from samenav.train.run import train
 
 SCHEDULE = ["trainer.val_check_interval=2", "callbacks.last.every_n_train_steps=2", "seed=5"]
-DECAY = ["optim.schedule.name=cosine", "optim.schedule.warmup_steps=1"]  # the scheduler state resumes too
+DECAY = ["lr_schedule.name=cosine", "lr_schedule.warmup_steps=1"]  # the scheduler state resumes too
 
 
 def scores(metrics: dict) -> dict:

@@ -9,9 +9,9 @@ from pathlib import Path
 
 import pytest
 import torch
+from hydra.utils import instantiate
 from lightning.pytorch.callbacks import Timer
 
-from samenav.train.module import schedule_factor
 from samenav.train.results import read_metrics
 from samenav.train.run import train
 
@@ -85,13 +85,13 @@ def test_profiles_pick_world_model_and_schedule_together(train_cfg, tmp_path):
     assert quick.model.attn_dropout == 0.0 and quick.model.dropout == 0.1
     # quick's rate holds for 70% of its 1800 steps, then decays to 5% as they end (a step budget: no wall clock)
     assert quick.trainer.max_time is None
-    factor = schedule_factor(quick.optim.schedule, max_steps=quick.trainer.max_steps, timer=None)
+    factor = instantiate(quick.lr_schedule)(max_steps=quick.trainer.max_steps, timer=None)
     assert factor(1259) == 1.0 and factor(1800) == pytest.approx(0.05)
     # quick_time: the same run on its 28-minute wall-clock budget, decaying over the last 30% of that time
     timed = compose_config("train", ["profile=quick_time"], tmp_path)
     clock = {"used": 0.69}
-    factor = schedule_factor(timed.optim.schedule, max_steps=timed.trainer.max_steps,
-                             timer=Timer(duration=timed.trainer.max_time), used=lambda: clock["used"])  # fmt: skip
+    factor = instantiate(timed.lr_schedule)(max_steps=timed.trainer.max_steps,
+                                            timer=Timer(duration=timed.trainer.max_time), used=lambda: clock["used"])
     assert factor(500) == 1.0
     clock["used"] = 1.0
     assert factor(500) == pytest.approx(0.05)

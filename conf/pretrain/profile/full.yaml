@@ -17,7 +17,7 @@ callbacks:
     every_n_train_steps: 2000
 optim:
   lr: 5.0e-5
-  schedule:
-    name: linear
-    warmup_steps: 10000
+lr_schedule:
+  name: linear
+  warmup_steps: 10000
 profile_name: full

@@ -22,9 +22,9 @@ callbacks:
     every_n_train_steps: 50
 optim:
   lr: 1.0e-3               # a tiny model from scratch takes a far higher rate than DUET's 5e-5 on a BERT start
-  schedule:
-    name: linear
-    warmup_steps: 50
-    final: 0.05
+lr_schedule:
+  name: linear
+  warmup_steps: 50
+  final: 0.05
 cache: true
 profile_name: quick

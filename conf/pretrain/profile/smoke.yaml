@@ -16,6 +16,6 @@ callbacks:
     every_n_train_steps: 2
 optim:
   lr: 1.0e-4
-  schedule:
-    name: constant
+lr_schedule:
+  name: constant
 profile_name: smoke

@@ -2,7 +2,8 @@
 
 Public API (see ``docs/architecture.md``):
 
-* ``SAMEPolicy`` (``encode_text`` -> ``encode_panorama`` -> ``navigate``), ``build_policy(name, moe=...)``;
+* ``SAMEPolicy`` (``encode_text`` -> ``encode_panorama`` -> ``navigate``); ``build_policy(model, moe=...)``, the one
+  way to build it, from a preset name or a config node (``samenav.models.config``);
 * MoE parts: ``MoEConfig``, ``Router``, ``MoELinear``, ``MoEFFN``, ``RoutingFeature``, ``balance_loss``;
   the declarations ``ROUTINGS`` (``RoutingSpec``: what each routing reads) and ``POSITIONS`` (``PositionSpec``:
   what each MoE position replaces);
@@ -12,6 +13,7 @@ Public API (see ``docs/architecture.md``):
 * the tensor contracts of ``inputs``.
 """
 
+from .config import build_policy
 from .inputs import (
     NavInputs,
     NavOutput,
@@ -23,7 +25,7 @@ from .inputs import (
     masked_mean,
 )
 from .moe import POSITIONS, MoEConfig, MoEFFN, MoELinear, PositionSpec, Router, balance_loss
-from .policy import SAMEPolicy, build_policy, dynamic_fusion
+from .policy import SAMEPolicy, dynamic_fusion
 from .routing import ROUTINGS, RoutingFeature, RoutingSpec
 from .weights import (
     CheckpointShapeError,

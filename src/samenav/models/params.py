@@ -18,8 +18,8 @@ from dataclasses import dataclass
 import torch
 from torch import nn
 
+from .config import build_policy
 from .moe import POSITIONS, MoEConfig, expert_parameters
-from .policy import build_policy
 
 
 @dataclass(frozen=True)
@@ -72,12 +72,12 @@ def format_table(rows: list[dict[str, object]]) -> str:
 
 def count_composed(overrides: Sequence[str]) -> tuple[str, MoEConfig, ParamCount, ParamCount]:
     """Count the configuration the overrides compose (default model ``small``) and its dense counterpart."""
-    from .config import compose_config, instantiate_policy, split_model_override
+    from .config import compose_config, split_model_override
 
     model, rest = split_model_override(overrides, default="small")
     cfg = compose_config(model, rest)
     with torch.device("meta"):
-        policy = instantiate_policy(cfg, text_init=None)
+        policy = build_policy(cfg.model, cfg.moe, text_init=None)
     return model, policy.moe_config, count_parameters(policy), count_config(model)
 
 

@@ -14,13 +14,11 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Mapping
-from dataclasses import asdict
 from typing import Any
 
 import torch
 from torch import Tensor, nn
 
-from samenav import CONF_DIR
 from samenav.data.episode import TASKS
 
 from .dropout import Dropout
@@ -368,35 +366,10 @@ def _init_bert(module: nn.Module) -> None:
         nn.init.zeros_(module.bias)
 
 
-def load_model_config(name: str) -> Any:
-    """The ``conf/model/<name>.yaml`` node (an OmegaConf DictConfig)."""
-    from omegaconf import OmegaConf
-
-    path = CONF_DIR / "model" / f"{name}.yaml"
-    if not path.exists():
-        choices = sorted(p.stem for p in (CONF_DIR / "model").glob("*.yaml"))
-        raise ValueError(f"unknown model config {name!r}; valid choices: {', '.join(choices)}")
-    return OmegaConf.load(path)
-
-
-def build_policy(model: str = "tiny", moe: MoEConfig | Mapping[str, Any] | None = None, **overrides: Any,
-                 ) -> SAMEPolicy:
-    """``SAMEPolicy`` from a model config name plus keyword overrides (tests, benchmarks, scripts)."""
-    from hydra.utils import instantiate
-
-    cfg = load_model_config(model)
-    for key, value in overrides.items():
-        cfg[key] = value
-    return instantiate(cfg, moe=asdict(moe) if isinstance(moe, MoEConfig) else moe, _convert_="all")
-
-
 __all__ = [
-    "CONF_DIR",
     "CrossModalBranch",
     "GlobalBranch",
     "LocalBranch",
     "SAMEPolicy",
-    "build_policy",
     "dynamic_fusion",
-    "load_model_config",
 ]

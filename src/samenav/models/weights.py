@@ -563,13 +563,12 @@ def save_policy(path: str | Path, policy: nn.Module, model_cfg: Mapping[str, Any
 
 def load_policy(path: str | Path) -> nn.Module:
     """Rebuild a ``SAMEPolicy`` from a samenav checkpoint written by ``save_policy`` / ``samenav.convert``."""
-    from hydra.utils import instantiate
+    from .config import build_policy
 
     raw = read_raw(path)
     if not isinstance(raw, Mapping) or raw.get("format") != CHECKPOINT_FORMAT:
         raise ValueError(f"{path} is not a samenav policy checkpoint (format {CHECKPOINT_FORMAT})")
-    model_cfg = {**raw["config"]["model"], "text_init": None}
-    policy = instantiate(model_cfg, moe=raw["config"]["moe"], _convert_="all")
+    policy = build_policy(raw["config"]["model"], raw["config"]["moe"], text_init=None)
     policy.load_state_dict(raw["state_dict"])
     return policy
 

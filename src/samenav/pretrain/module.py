@@ -26,14 +26,15 @@ SCORE_KEY = "heldout/score"
 
 
 class PretrainLightningModule(NavLightningModule):
-    """Args: ``model`` / ``optim`` / ``seed`` / ``init_from`` as for training; ``proxy``: ``tasks`` (mix ratios),
-    ``mlm_mask_rate``, ``mrc_mask_rate``, ``sap_ends``; ``mrc_classes``: the number of MRC classes (None: no MRC)."""
+    """Args: ``model`` / ``optim`` / ``lr_schedule`` / ``seed`` / ``init_from`` as for training; ``proxy``:
+    ``tasks`` (mix ratios), ``mlm_mask_rate``, ``mrc_mask_rate``, ``sap_ends``; ``mrc_classes``: the number of MRC
+    classes (None: no MRC)."""
 
     def __init__(self, model: Mapping[str, Any], optim: Mapping[str, Any], proxy: Mapping[str, Any], seed: int = 0,
-                 mrc_classes: int | None = None, init_from: str | None = None,
-                 init_source: str = "auto") -> None:  # fmt: skip
+                 mrc_classes: int | None = None, init_from: str | None = None, init_source: str = "auto",
+                 lr_schedule: Mapping[str, Any] | None = None) -> None:  # fmt: skip
         super().__init__(model=model, moe=None, algo={}, optim=optim, tasks={}, seed=seed, init_from=init_from,
-                         init_source=init_source)  # fmt: skip
+                         init_source=init_source, lr_schedule=lr_schedule)  # fmt: skip
         proxy = _plain(proxy)
         self.tasks = check_tasks(proxy.get("tasks") or {})
         if "mrc" in self.tasks and not mrc_classes:
@@ -86,7 +87,8 @@ class PretrainLightningModule(NavLightningModule):
         return loss
 
     def optimized_parameters(self) -> Any:
-        """The policy and the proxy-task heads (the optimizer and schedule are training's: ``optim``)."""
+        """The policy and the proxy-task heads (the optimizer and schedule are training's: ``optim``,
+        ``lr_schedule``)."""
         return self.parameters()
 
     # -- held-out validation ---------------------------------------------------------------------------------

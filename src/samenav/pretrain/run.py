@@ -16,7 +16,7 @@ import hashlib
 import json
 import logging
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -55,9 +55,29 @@ def cache_key(cfg: DictConfig) -> str:
 
     data = {k: v for k, v in (plain("data") or {}).items() if k not in _DATA_IGNORED}
     trainer = {k: plain(f"trainer.{k}") for k in _TRAINER_KEYS}
-    parts = {"model": plain("model"), "proxy": plain("proxy"), "data": data, "optim": plain("optim"),
+    parts = {"model": plain("model"), "proxy": plain("proxy"), "data": data, "optim": _optim_key(plain),
              "trainer": trainer, "seed": plain("seed"), "init_from": plain("init_from")}  # fmt: skip
     return hashlib.sha256(json.dumps(parts, sort_keys=True, default=str).encode()).hexdigest()[:12]
+
+
+_DEFAULT_TARGETS = {"optim": "torch.optim.AdamW", "lr_schedule": "samenav.train.schedule.schedule_factor"}
+
+
+def _optim_key(plain: Callable[[str], Any]) -> dict[str, Any]:
+    """``optim`` and ``lr_schedule`` in the shape the key had before they were two instantiable nodes
+    (``{lr, weight_decay, betas, schedule: {...}}``), so the caches pretrained before stay found; a ``_target_``
+    other than AdamW / the step schedule joins the key, since it changes the weights."""
+    out: dict[str, Any] = {}
+    for key in ("optim", "lr_schedule"):
+        node = dict(plain(key) or {})
+        node.pop("_partial_", None)
+        if node.get("_target_") == _DEFAULT_TARGETS[key]:
+            node.pop("_target_")
+        if key == "optim":
+            out.update(node)
+        else:
+            out["schedule"] = node
+    return out
 
 
 def cache_dir(cfg: DictConfig) -> Path:
@@ -91,7 +111,8 @@ def build_pretrain_module(cfg: DictConfig, mrc_classes: int | None) -> Any:
     from samenav.pretrain.module import PretrainLightningModule
 
     try:
-        return PretrainLightningModule(model=cfg.model, optim=cfg.optim, proxy=cfg.proxy, seed=int(cfg.seed),
+        return PretrainLightningModule(model=cfg.model, optim=cfg.optim, lr_schedule=cfg.get("lr_schedule"),
+                                       proxy=cfg.proxy, seed=int(cfg.seed),
                                        mrc_classes=mrc_classes, init_from=cfg.get("init_from"),
                                        init_source=str(cfg.get("init_source", "auto")))  # fmt: skip
     except (TypeError, ValueError) as err:
@@ -154,9 +175,9 @@ def pretrain(cfg: DictConfig) -> dict[str, Any]:
     loggers = _instantiate_all(cfg.get("logger"), "logger")
     trainer: L.Trainer = instantiate_checked(cfg.trainer, "trainer", callbacks=callbacks, logger=loggers or False)
     try:
-        from samenav.train.module import schedule_factor, timer_of
+        from samenav.train.schedule import check_optimization
 
-        schedule_factor(cfg.optim.get("schedule"), max_steps=trainer.max_steps, timer=timer_of(trainer))
+        check_optimization(cfg.optim, cfg.get("lr_schedule"), trainer)
     except ValueError as err:
         raise ConfigError(str(err)) from None
 

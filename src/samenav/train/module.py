@@ -13,19 +13,18 @@ Determinism: every training step reseeds torch / numpy / random from (seed, glob
 dropout masks and sampled actions do not depend on what ran before it (validation, a restart). Together with the
 step-derived batch schedule and the optimizer state in the checkpoint this makes ``ckpt_path=last`` continue
 exactly as the uninterrupted run would. The one exception is a learning rate on the wall clock
-(``optim.schedule.clock=time``): a resumed run continues the saved clock, but its rates follow its own timing.
+(``lr_schedule.clock=time``): a resumed run continues the saved clock, but its rates follow its own timing.
 
 The environment comes from the datamodule (``NavResources``), see ``samenav.data.datamodule``.
 """
 
 from __future__ import annotations
 
-import functools
 import logging
 import math
 import random
 from collections import defaultdict
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import lightning as L
@@ -36,11 +35,13 @@ from lightning.pytorch.callbacks import Timer
 from omegaconf import DictConfig, OmegaConf
 
 from samenav.data.episode import Episode
+from samenav.models.config import build_policy
 from samenav.models.moe import balance_objective
 from samenav.train.errors import NonFiniteGradientError, NonFiniteLossError, NonFiniteProbabilityError
 from samenav.train.evaluate import continuous_world_for, policy_predictions, score_split
 from samenav.train.results import SCORE_METRIC, selection_score
 from samenav.train.routing_stats import RoutingStats
+from samenav.train.schedule import budget_used, timer_of
 
 log = logging.getLogger(__name__)
 
@@ -54,118 +55,6 @@ def _plain(cfg: Any) -> Any:
 
 def step_seed(seed: int, step: int, rank: int) -> int:
     return int(np.random.SeedSequence([int(seed), int(step), int(rank)]).generate_state(1)[0])
-
-
-SCHEDULES = ("constant", "linear", "cosine")
-CLOCKS = ("steps", "time")
-
-
-def _check_schedule(name: str) -> None:
-    if name not in SCHEDULES:
-        raise ValueError(f"optim.schedule.name: unknown schedule {name!r}; valid: {', '.join(SCHEDULES)}")
-
-
-def _decayed(name: str, progress: float, final: float) -> float:
-    """1 at ``progress`` 0 down to ``final`` at 1 and after, linear or half-cosine."""
-    progress = min(1.0, max(0.0, progress))
-    shape = 1.0 - progress if name == "linear" else 0.5 * (1.0 + math.cos(math.pi * progress))
-    return final + (1.0 - final) * shape
-
-
-def lr_factor(step: int, *, name: str, warmup_steps: int, total_steps: int, final: float = 0.0,
-              decay_steps: int | None = None) -> float:  # fmt: skip
-    """Learning-rate multiplier at optimizer step ``step``: linear warmup over ``warmup_steps``, then constant,
-    or a linear / cosine decay to ``final`` x lr at ``total_steps`` (a run with a fixed budget learns most when
-    the rate reaches its floor as the budget ends: Li et al., "Budgeted training", ICLR 2020).
-
-    ``decay_steps`` = N holds the peak and decays over the last N steps only (warmup-stable-decay), so a short
-    run keeps its full rate for most of the budget; ``None`` decays from the end of warmup."""
-    _check_schedule(name)
-    if decay_steps is not None and (name == "constant" or decay_steps < 1):
-        raise ValueError(f"optim.schedule.decay_steps={decay_steps} needs a positive number of steps and a decaying "
-                         f"schedule (linear or cosine), got name={name!r}")  # fmt: skip
-    if step < warmup_steps:
-        return (step + 1) / warmup_steps
-    if name == "constant":
-        return 1.0
-    start = warmup_steps if decay_steps is None else max(warmup_steps, total_steps - decay_steps)
-    return _decayed(name, max(0, step - start) / max(1, total_steps - start), final)
-
-
-def time_lr_factor(step: int, used: float, *, name: str, warmup_steps: int, decay_fraction: float,
-                   final: float = 0.0) -> float:  # fmt: skip
-    """:func:`lr_factor` for a run bounded by wall time (``trainer.max_time``): ``used`` is the share of that
-    budget spent so far, and the rate holds its peak until the last ``decay_fraction`` of it, then decays to
-    ``final`` x lr as the budget runs out. A step budget ends its decay early on a fast machine and never reaches
-    it on a slow one; a time budget ends it when the run ends, whatever the machine."""
-    _check_schedule(name)
-    if name == "constant" or not 0.0 < decay_fraction <= 1.0:
-        raise ValueError(f"optim.schedule.decay_fraction={decay_fraction} needs a share of the time budget in "
-                         f"(0, 1] and a decaying schedule (linear or cosine), got name={name!r}")  # fmt: skip
-    if step < warmup_steps:
-        return (step + 1) / warmup_steps
-    return _decayed(name, (used - (1.0 - decay_fraction)) / decay_fraction, final)
-
-
-def schedule_factor(schedule: Mapping[str, Any] | None, *, max_steps: int | None, timer: Timer | None,
-                    used: Callable[[], float] = lambda: 0.0) -> Callable[[int], float] | None:  # fmt: skip
-    """The ``LambdaLR`` multiplier that ``optim.schedule`` asks for (``None``: a constant rate, no scheduler), or a
-    ValueError naming the key. ``used`` reads the share of ``trainer.max_time`` spent (``clock: time``)."""
-    schedule = dict(schedule or {})
-    name, clock = schedule.get("name", "constant"), schedule.get("clock", "steps")
-    warmup, final = int(schedule.get("warmup_steps") or 0), float(schedule.get("final", 0.0))
-    if clock not in CLOCKS:
-        raise ValueError(f"optim.schedule.clock: unknown clock {clock!r}; valid: {', '.join(CLOCKS)}")
-    if clock == "time":
-        if schedule.get("decay_steps") is not None:
-            raise ValueError("optim.schedule.decay_steps counts steps; with clock=time give decay_fraction "
-                             "(a share of trainer.max_time)")  # fmt: skip
-        if timer is None:
-            raise ValueError("optim.schedule.clock=time needs trainer.max_time: the decay ends with that budget")
-        if schedule.get("decay_fraction") is None:
-            raise ValueError("optim.schedule.clock=time needs optim.schedule.decay_fraction (the last share of "
-                             "trainer.max_time over which the rate decays)")  # fmt: skip
-        timed = functools.partial(time_lr_factor, name=name, warmup_steps=warmup,
-                                  decay_fraction=float(schedule["decay_fraction"]), final=final)  # fmt: skip
-        timed(0, 0.0)  # a bad name or fraction fails here, before the first step
-        return lambda step: timed(step, used())
-    if schedule.get("decay_fraction") is not None:
-        raise ValueError("optim.schedule.decay_fraction is a share of the time budget (clock=time); "
-                         "with clock=steps give decay_steps")  # fmt: skip
-    decay_steps = None if schedule.get("decay_steps") is None else int(schedule["decay_steps"])
-    if name == "constant" and not warmup and decay_steps is None:
-        return None
-    total = schedule.get("total_steps") or max_steps
-    if not total or total < 0:
-        raise ValueError("optim.schedule needs optim.schedule.total_steps or a positive trainer.max_steps")
-    stepped = functools.partial(lr_factor, name=name, warmup_steps=warmup, total_steps=int(total), final=final,
-                                decay_steps=decay_steps)  # fmt: skip
-    stepped(0)
-    return stepped
-
-
-def timer_of(trainer: L.Trainer) -> Timer | None:
-    """The Timer callback Lightning adds for ``trainer.max_time`` (None without a time budget)."""
-    return next((c for c in trainer.callbacks if isinstance(c, Timer)), None)
-
-
-def budget_used(timer: Timer) -> float:
-    """The share of the Timer's budget (``trainer.max_time``) spent in training so far, validation included."""
-    elapsed, remaining = timer.time_elapsed("train"), timer.time_remaining("train")
-    return elapsed / max(elapsed + remaining, 1e-9)
-
-
-def build_policy(model: Mapping[str, Any], moe: Mapping[str, Any] | None) -> torch.nn.Module:
-    """The policy of a ``model`` / ``moe`` config; an impossible value (``moe.top_k`` > ``moe.num_experts`` ...)
-    raises the constructor's own ValueError / TypeError, not Hydra's wrapper, so callers report it in one line."""
-    from hydra.errors import InstantiationException
-
-    try:
-        return instantiate(dict(model), moe=None if moe is None else dict(moe), _convert_="all")
-    except InstantiationException as err:
-        if isinstance(err.__cause__, TypeError | ValueError):
-            raise err.__cause__ from None
-        raise
 
 
 def init_policy(policy: torch.nn.Module, path: str, source: str) -> Any:
@@ -192,8 +81,10 @@ class NavLightningModule(L.LightningModule):
         model: the ``model`` config node (``_target_`` SAMEPolicy and its sizes).
         moe: the ``moe`` config node (routing, position, experts, top-k, balance_coef).
         algo: ``teacher_weight``, ``sample_weight``, ``obj_weight`` (``conf/algo``).
-        optim: AdamW ``lr``, ``weight_decay``, ``betas``; optional ``schedule`` (:func:`lr_factor`, or
-            :func:`time_lr_factor` with ``clock: time``).
+        optim: the optimizer node (``conf/optim``), a ``_partial_`` taking the parameters: AdamW ``lr``,
+            ``weight_decay``, ``betas``.
+        lr_schedule: the schedule node (``conf/lr_schedule``), a ``_partial_`` of
+            :func:`samenav.train.schedule.schedule_factor`; ``None``: a constant rate.
         tasks: per-task settings (``conf/task``): ``max_steps_train``, ``max_steps_eval``.
         seed: the run's seed (per-step reseeding).
         init_from: optional checkpoint to initialise the policy from: a samenav policy file (``samenav.convert``), a
@@ -212,12 +103,12 @@ class NavLightningModule(L.LightningModule):
         seed: int = 0,
         init_from: str | None = None,
         init_source: str = "auto",
+        lr_schedule: Mapping[str, Any] | None = None,
     ) -> None:
         super().__init__()
-        model, moe, algo, optim, tasks = map(_plain, (model, moe, algo, optim, tasks))
-        self.save_hyperparameters(
-            {"model": model, "moe": moe, "algo": algo, "optim": optim, "tasks": tasks, "seed": int(seed)}
-        )
+        model, moe, algo, optim, lr_schedule, tasks = map(_plain, (model, moe, algo, optim, lr_schedule, tasks))
+        self.save_hyperparameters({"model": model, "moe": moe, "algo": algo, "optim": optim,
+                                   "lr_schedule": lr_schedule, "tasks": tasks, "seed": int(seed)})  # fmt: skip
         self.policy = build_policy(model, moe)
         self.init_report = None  # what init_from loaded (LoadReport), for the log and the tests
         if init_from:
@@ -314,18 +205,17 @@ class NavLightningModule(L.LightningModule):
                                      f"({len(bad)} tensors: {', '.join(bad[:3])}{' ...' if len(bad) > 3 else ''})")
 
     def configure_optimizers(self) -> Any:
-        opt = self.hparams["optim"]
-        optimizer = torch.optim.AdamW(
-            self.optimized_parameters(),
-            lr=float(opt.get("lr", 1e-5)),
-            weight_decay=float(opt.get("weight_decay", 0.0)),
-            betas=tuple(opt.get("betas", (0.9, 0.999))),
-        )
-        factor = schedule_factor(opt.get("schedule"), max_steps=self.trainer.max_steps, timer=self._timer(),
-                                 used=lambda: self._budget_used)  # fmt: skip
+        """The ``optim`` partial over :meth:`optimized_parameters`, and ``LambdaLR`` over the ``lr_schedule``
+        partial completed with the trainer's budgets (none for a constant rate)."""
+        optimizer = instantiate(self.hparams["optim"])(self.optimized_parameters())
+        schedule = self.hparams["lr_schedule"]
+        if schedule is None:
+            return optimizer
+        factor = instantiate(schedule)(max_steps=self.trainer.max_steps, timer=self._timer(),
+                                       used=lambda: self._budget_used)  # fmt: skip
         if factor is None:
             return optimizer
-        self._time_clock = (opt.get("schedule") or {}).get("clock", "steps") == "time"
+        self._time_clock = schedule.get("clock", "steps") == "time"
         scheduler = torch.optim.lr_scheduler.LambdaLR(optimizer, factor)
         return {"optimizer": optimizer, "lr_scheduler": {"scheduler": scheduler, "interval": "step"}}
 
@@ -386,4 +276,4 @@ class NavLightningModule(L.LightningModule):
         self._val_preds.clear()
 
 
-__all__ = ["SCHEDULES", "NavLightningModule", "build_policy", "lr_factor", "step_seed"]
+__all__ = ["NavLightningModule", "init_policy", "step_seed"]

@@ -38,9 +38,10 @@ from samenav.train.checkpoints import (
 from samenav.train.compute import configure as configure_compute
 from samenav.train.errors import EXIT_SIGTERM, ConfigError, RunFolderError, SamenavRunError
 from samenav.train.evaluate import evaluate_policy
-from samenav.train.lock import RunLock
-from samenav.train.module import NavLightningModule, schedule_factor, timer_of
+from samenav.train.lock import RunLock, claim_run_logs, drop_run_logs
+from samenav.train.module import NavLightningModule
 from samenav.train.results import RUN_KEY, atomic_write_json, mark_failed, provenance, read_metrics, write_metrics
+from samenav.train.schedule import check_optimization
 
 log = logging.getLogger(__name__)
 
@@ -152,6 +153,7 @@ def build_module(cfg: DictConfig) -> NavLightningModule:
             moe=cfg.get("moe"),
             algo=cfg.algo,
             optim=cfg.optim,
+            lr_schedule=cfg.get("lr_schedule"),
             tasks=cfg.task,
             seed=int(cfg.seed),
             init_from=cfg.get("init_from"),
@@ -293,7 +295,7 @@ def train(cfg: DictConfig) -> dict[str, Any]:
     trainer: L.Trainer = instantiate_checked(cfg.trainer, "trainer", callbacks=callbacks, logger=loggers or False,
                                              plugins=_plugins(cfg))  # fmt: skip
     try:
-        schedule_factor(cfg.optim.get("schedule"), max_steps=trainer.max_steps, timer=timer_of(trainer))
+        check_optimization(cfg.optim, cfg.get("lr_schedule"), trainer)
     except ValueError as err:
         raise ConfigError(str(err)) from None
 
