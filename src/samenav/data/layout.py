@@ -20,11 +20,6 @@ from typing import Any
 
 from samenav.tasks import SPLITS, TASKS, TaskTable, get_task
 
-# Fields that name one file or folder each (relative to ``root``); ``{split}`` is filled in by ``annotations``.
-PATH_KEYS: tuple[str, ...] = (
-    "connectivity_dir", "view_features", "r2r", "scalevln", "rxr_en", "reverie", "reverie_bboxes",
-    "reverie_obj_features", "soon", "soon_obj_features", "cvdn", "objnav_dir", "r2r_ce",
-)  # fmt: skip
 # The annotation field of each task (``TaskSpec.annotations``; ObjectNav: a folder of one JSON per scene).
 ANNOTATION_KEYS: Mapping[str, str] = TaskTable(lambda spec: spec.annotations)
 
@@ -157,6 +152,10 @@ class DataLayout:
         if name not in PATH_KEYS:
             raise ValueError(f"no layout path {name!r}; valid: {', '.join(PATH_KEYS)}")
         return self.root / getattr(self, name)
+
+
+# Fields that name one file or folder each (relative to ``root``); ``{split}`` is filled in by ``annotations``.
+PATH_KEYS: tuple[str, ...] = tuple(f.name for f in fields(DataLayout) if f.type == "str" and f.name != "name")
 
 
 def resolve_layout(root: str | Path, layout: DataLayout | str | Mapping[str, Any] | None = None) -> DataLayout:

@@ -328,13 +328,16 @@ class Scorer:
     fn: Callable[..., dict[str, float]]
 
 
-# The scorers a TaskSpec.metrics names (the continuous tasks' scorer lives in samenav.sim.continuous).
+# The scorers a TaskSpec.metrics names (the continuous tasks' scorer lives in samenav.sim.continuous): path (R2R,
+# RxR: the reference end), grounding (REVERIE: any viewpoint seeing the object, plus RGS), detection (SOON: the bbox
+# viewpoints, plus the direction's detection), goal_progress (CVDN: end_panos, plus GP), object_goal (ObjectNav: any
+# goal instance's viewpoint or the demo's end).
 SCORERS: dict[str, Scorer] = {
     "path": Scorer(("tl", "ne", "sr", "osr", "spl", "ndtw", "sdtw", "cls"), _score_path),
-    "reverie": Scorer(("tl", "ne", "sr", "osr", "spl", "ndtw", "sdtw", "cls", "rgs", "rgspl"), _score_reverie),
-    "soon": Scorer(("tl", "ne", "sr", "osr", "spl", "gp", "det_sr", "det_spl"), _score_soon),
-    "cvdn": Scorer(("tl", "ne", "sr", "osr", "spl", "gp"), _score_cvdn),
-    "objnav": Scorer(("tl", "ne", "sr", "osr", "spl", "ndtw", "sdtw", "cls"), _score_objnav),
+    "grounding": Scorer(("tl", "ne", "sr", "osr", "spl", "ndtw", "sdtw", "cls", "rgs", "rgspl"), _score_reverie),
+    "detection": Scorer(("tl", "ne", "sr", "osr", "spl", "gp", "det_sr", "det_spl"), _score_soon),
+    "goal_progress": Scorer(("tl", "ne", "sr", "osr", "spl", "gp"), _score_cvdn),
+    "object_goal": Scorer(("tl", "ne", "sr", "osr", "spl", "ndtw", "sdtw", "cls"), _score_objnav),
 }
 
 
