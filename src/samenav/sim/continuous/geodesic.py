@@ -159,10 +159,10 @@ class GeodesicGrid:
         return dist
 
     def distances_to_set(self, xy: np.ndarray, floors: np.ndarray, target_xy: np.ndarray, target_floors: np.ndarray,
-                         exact_within: float = 0.5) -> np.ndarray:  # fmt: skip
+                         nearest: int = 16) -> np.ndarray:  # fmt: skip
         """(K,) geodesic distances from points to the nearest of a set of targets: the grid's multi-source field,
-        and the exact straight line to every target within ``exact_within`` metres in sight (what decides a 0.1 m
-        success radius, below the grid's resolution)."""
+        and the exact straight line to each point's ``nearest`` (Euclidean) targets of its floor that it sees (exact
+        wherever the nearest targets are in sight, e.g. for a 0.1 m success radius, below the grid's resolution)."""
         from scipy.spatial import cKDTree
 
         xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
@@ -177,11 +177,10 @@ class GeodesicGrid:
             psel = np.flatnonzero(floors == f)
             if not len(tsel):
                 continue
-            pairs = cKDTree(target_xy[tsel]).query_ball_point(xy[psel], r=exact_within)
-            pi = np.repeat(psel, [len(p) for p in pairs])
-            tj = tsel[np.concatenate([np.asarray(p, dtype=np.int64) for p in pairs])] if len(pi) else pi
-            if not len(pi):
-                continue
+            k = min(int(nearest), len(tsel))
+            _, idx = cKDTree(target_xy[tsel]).query(xy[psel], k=k)
+            idx = np.asarray(idx, dtype=np.int64).reshape(len(psel), k)
+            pi, tj = np.repeat(psel, k), tsel[idx.reshape(-1)]
             los = self.space.line_of_sight(f, xy[pi], target_xy[tj])
             straight = np.hypot(*(xy[pi] - target_xy[tj]).T)
             np.minimum.at(out, pi[los], straight[los])

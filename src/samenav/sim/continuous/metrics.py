@@ -11,6 +11,12 @@ path point sees a reference point, else the shorter way through either end of th
 bound, exact when the geodesic passes an end). The DTW / nDTW / SPL arithmetic is ``samenav.metrics.navigation``'s,
 fed with a cost matrix instead of a graph.
 
+ObjectNav-CE (episodes whose ``extra`` holds ``view_points``, the goal instances' Habitat view points) is scored by
+Habitat's ObjectNav rule instead: NE = geodesic distance to the nearest view point, SR = stopped with NE below the
+success distance (0.1 m, habitat-lab's ``Success`` with ``distance_to: VIEW_POINTS``), OSR = some position that
+close, SPL = SR * L / max(TL, L) with L = geodesic(start, nearest view point), SoftSPL = max(0, 1 - NE / L) *
+L / max(TL, L) (habitat-lab's ``SoftSPL``); no nDTW (there is no reference path).
+
 Predictions are submission entries with ``instr_id`` and ``positions`` ([x, y, z] Habitat floor points, start
 first). A missing prediction scores as failure (stayed at the start), as in ``samenav.metrics.evaluate``.
 """
@@ -22,17 +28,20 @@ from typing import Any
 
 import numpy as np
 
-from samenav.data.episode import Episode
+from samenav.episode import Episode
 from samenav.metrics import navigation as nav
 from samenav.metrics.evaluate import SubmissionError
 from samenav.sim.continuous.world import ContinuousWorld, to_habitat
 
-__all__ = ["CONTINUOUS_METRIC_KEYS", "REFERENCE_STEP", "dtw_costs", "evaluate_continuous", "score_path"]
+__all__ = ["CONTINUOUS_METRIC_KEYS", "OBJECTNAV_METRIC_KEYS", "OBJECTNAV_SUCCESS_DISTANCE", "REFERENCE_STEP",
+           "dtw_costs", "evaluate_continuous", "score_objectnav", "score_path", "view_points"]
 
 REFERENCE_STEP = 0.25  # metres between densified reference points (one forward step)
 
 CONTINUOUS_METRIC_KEYS: tuple[str, ...] = ("tl", "ne", "sr", "osr", "spl", "ndtw", "sdtw")
-_RATES = frozenset({"sr", "osr", "spl", "ndtw", "sdtw"})
+OBJECTNAV_METRIC_KEYS: tuple[str, ...] = ("tl", "ne", "sr", "osr", "spl", "soft_spl")
+OBJECTNAV_SUCCESS_DISTANCE = 0.1  # metres to a view point (habitat-lab's ObjectNav Success measure)
+_RATES = frozenset({"sr", "osr", "spl", "ndtw", "sdtw", "soft_spl"})
 
 
 class _Costs:
@@ -128,6 +137,34 @@ def score_path(
     }
 
 
+def view_points(world: ContinuousWorld, ep: Episode) -> tuple[np.ndarray, np.ndarray]:
+    """(V, 2) floor points and (V,) floors of an ObjectNav-CE episode's view points (``extra['view_points']``)."""
+    pts = np.asarray((ep.extra or {}).get("view_points", ()), dtype=np.float64).reshape(-1, 3)
+    if not len(pts):
+        raise ValueError(f"episode {ep.instr_id}: no goal view points to score against")
+    space = world.space(ep.scan)
+    floors = {float(y): space.floor_of_z(float(y)) for y in np.unique(pts[:, 1])}
+    return np.stack([pts[:, 0], -pts[:, 2]], 1), np.array([floors[float(y)] for y in pts[:, 1]], dtype=np.int64)
+
+
+def score_objectnav(world: ContinuousWorld, ep: Episode, positions: Sequence[Sequence[float]],
+                    success_distance: float = OBJECTNAV_SUCCESS_DISTANCE) -> dict[str, float]:  # fmt: skip
+    """Per-episode ObjectNav scores (rates 0/1) of a low-level path in Habitat floor coordinates (module doc)."""
+    grid = world.grid(ep.scan)
+    vxy, vfl = view_points(world, ep)
+    xy, floors = _points(world, ep.scan, positions)
+    to_goal = grid.distances_to_set(xy, floors, vxy, vfl)
+    start = world.start_state(ep)
+    shortest = float(grid.distances_to_set(start.xy[None], np.array([start.floor]), vxy, vfl)[0])
+    z = np.asarray(grid.space.floor_z)[floors]
+    tl = float(np.sqrt((np.diff(xy, axis=0) ** 2).sum(1) + np.diff(z) ** 2).sum())
+    ne = float(to_goal[-1])
+    sr = float(ne < success_distance)
+    efficiency = shortest / max(shortest, tl, 1e-9)
+    return {"tl": tl, "ne": ne, "sr": sr, "osr": float(to_goal.min() < success_distance),
+            "spl": sr * efficiency, "soft_spl": max(0.0, 1.0 - ne / max(shortest, 1e-9)) * efficiency}
+
+
 def _parse(predictions: Iterable[Any], episodes: Sequence[Episode]) -> dict[str, list]:
     known = {ep.instr_id for ep in episodes}
     out: dict[str, list] = {}
@@ -150,23 +187,42 @@ def _parse(predictions: Iterable[Any], episodes: Sequence[Episode]) -> dict[str,
 
 
 def evaluate_continuous(
-    episodes: Sequence[Episode], predictions: Iterable[Any], world: ContinuousWorld, threshold: float = nav.ERROR_MARGIN
+    episodes: Sequence[Episode], predictions: Iterable[Any], world: ContinuousWorld, threshold: float | None = None
 ) -> dict[str, float]:
     """Means over episodes (rates in percent) plus ``num_episodes`` and ``missing``; keys as the scoring command.
-    ``threshold``: the success distance (3.0 m, R2R-CE)."""
+
+    Episodes with goal view points (ObjectNav-CE) are scored by Habitat's ObjectNav rule (``score_objectnav``,
+    keys ``OBJECTNAV_METRIC_KEYS``), the others as R2R-CE (``score_path``). ``threshold``: the success distance
+    (default 3.0 m for R2R-CE, 0.1 m to a view point for ObjectNav-CE)."""
+    kinds = {"view_points" in (ep.extra or {}) for ep in episodes}
+    if len(kinds) > 1:
+        raise ValueError("evaluate_continuous: episodes mix ObjectNav-CE (view-point goals) and R2R-CE; score each "
+                         "task on its own")  # fmt: skip
+    objectnav = kinds == {True}
+    if objectnav:
+        keys, distance = OBJECTNAV_METRIC_KEYS, OBJECTNAV_SUCCESS_DISTANCE if threshold is None else threshold
+
+        def score(ep: Episode, pos: Sequence[Sequence[float]]) -> dict[str, float]:
+            return score_objectnav(world, ep, pos, distance)
+    else:
+        keys, distance = CONTINUOUS_METRIC_KEYS, nav.ERROR_MARGIN if threshold is None else threshold
+
+        def score(ep: Episode, pos: Sequence[Sequence[float]]) -> dict[str, float]:
+            return score_path(world, ep, pos, distance)
+
     preds = _parse(predictions, episodes)
     rows = []
     for ep in episodes:
         pos = preds.get(ep.instr_id)
         if pos is None:
             start = world.start_state(ep)
-            scores = score_path(world, ep, [to_habitat(world.space(ep.scan).position(start, camera=False))], threshold)
+            scores = score(ep, [to_habitat(world.space(ep.scan).position(start, camera=False))])
             scores = {k: (0.0 if k in _RATES else v) for k, v in scores.items()}
         else:
-            scores = score_path(world, ep, pos, threshold)
+            scores = score(ep, pos)
         rows.append(scores)
     out: dict[str, float] = {}
-    for key in CONTINUOUS_METRIC_KEYS:
+    for key in keys:
         vals = np.array([row[key] for row in rows], dtype=np.float64)
         mean = float(vals.mean()) if len(vals) else 0.0
         out[key] = 100.0 * mean if key in _RATES else mean

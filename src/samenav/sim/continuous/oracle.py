@@ -11,10 +11,10 @@ from typing import Any
 
 import numpy as np
 
-from samenav.data.episode import Episode
+from samenav.episode import Episode
 from samenav.sim.continuous.env import ContinuousNavEnv, add_positions
 
-__all__ = ["follow_reference", "random_waypoints"]
+__all__ = ["follow_goal", "follow_reference", "random_waypoints"]
 
 
 def follow_reference(
@@ -90,6 +90,44 @@ def random_waypoints(
             done[b] |= choice == 0
             targets.append(None if done[b] else o.candidates[choice - 1].viewpoint)
         if done.all():
+            break
+        obs = env.step(targets)
+    entries = [{"instr_id": ep.instr_id, "trajectory": [list(t) for t in traj]}
+               for ep, traj in zip(episodes, env.trajectories)]  # fmt: skip
+    return add_positions(env, entries)
+
+
+def follow_goal(
+    env: ContinuousNavEnv, episodes: Sequence[Episode], *, max_steps: int = 30, success_distance: float = 0.1
+) -> list[dict[str, Any]]:
+    """The privileged ObjectNav-CE driver: each step the offered waypoint nearest (geodesically) to a goal view
+    point; it stops once within ``success_distance`` of one, or when no waypoint gets closer."""
+    from samenav.sim.continuous.metrics import view_points
+
+    world = env.world
+    obs = env.reset(episodes)
+    goals = [view_points(world, ep) for ep in episodes]
+    done = [False] * len(episodes)
+    for _ in range(max_steps):
+        targets: list[str | None] = []
+        for b, (ep, o) in enumerate(zip(episodes, obs)):
+            grid, space = world.grid(ep.scan), world.space(ep.scan)
+            st = env.states[b]
+            here = float(grid.distances_to_set(st.xy[None], np.array([st.floor]), *goals[b])[0])
+            if done[b] or here < success_distance or not o.candidates:
+                done[b] = True
+                targets.append(None)
+                continue
+            xy = np.array([c.position[:2] for c in o.candidates])
+            fl = np.array([space.floor_of_z(float(c.position[2]) - space.camera_height) for c in o.candidates])
+            cost = grid.distances_to_set(xy, fl, *goals[b])
+            best = int(np.argmin(cost))
+            if cost[best] >= here - 0.05:
+                done[b] = True  # nothing gets closer: stop here
+                targets.append(None)
+                continue
+            targets.append(o.candidates[best].viewpoint)
+        if all(done):
             break
         obs = env.step(targets)
     entries = [{"instr_id": ep.instr_id, "trajectory": [list(t) for t in traj]}
