@@ -37,10 +37,10 @@ from .routing import ROUTINGS, RoutingSpec, routing_spec
 
 # what a cross-modal layer (``layers.CrossModalLayer``) can replace with experts ...
 EXPERT_SLOTS: dict[str, str] = {
-    "query": "W_q of the visual->text cross-attention (reads the visual tokens)",
-    "key": "W_k of the cross-attention (reads the text tokens)",
-    "value": "W_v of the cross-attention (reads the text tokens)",
-    "out": "W_o of the cross-attention (reads the attended visual tokens)",
+    "query": "W_q of the visual->text cross-attention (projects the visual tokens)",
+    "key": "W_k of the cross-attention (projects the text tokens)",
+    "value": "W_v of the cross-attention (projects the text tokens)",
+    "out": "W_o of the cross-attention (projects the attended visual tokens)",
     "ffn": "the visual FFN sub-layer, LayerNorm included",
 }
 # ... and the tokens its token-wise router can decide for
