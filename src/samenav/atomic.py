@@ -5,11 +5,12 @@ at any moment leaves either the old file or the new one under the final name, ne
 from __future__ import annotations
 
 import contextlib
+import json
 import os
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
-from typing import IO
+from typing import IO, Any
 
 TMP_SUFFIX = ".tmp"  # what a write killed half-way leaves beside its target (``.{name}.XXXX.tmp``)
 
@@ -43,4 +44,19 @@ def write_atomically(path: str | Path, write: Callable[[IO[bytes]], object]) -> 
     return path
 
 
-__all__ = ["TMP_SUFFIX", "write_atomically"]
+def json_default(value: Any) -> Any:
+    """JSON for the values records hold besides plain ones: numpy / torch scalars, paths."""
+    if hasattr(value, "item"):  # numpy / torch scalars
+        return value.item()
+    if isinstance(value, Path):
+        return str(value)
+    raise TypeError(f"not JSON serialisable: {type(value).__name__}")
+
+
+def atomic_write_json(path: str | Path, data: Any) -> Path:
+    """Write ``data`` as JSON to ``path`` so readers see either the old file or the new one, never a partial one."""
+    text = json.dumps(data, indent=1, sort_keys=True, allow_nan=False, default=json_default) + "\n"
+    return write_atomically(path, lambda f: f.write(text.encode()))
+
+
+__all__ = ["TMP_SUFFIX", "atomic_write_json", "json_default", "write_atomically"]

@@ -160,7 +160,7 @@ def grounding_loss(obj_logits: Tensor, targets: np.ndarray) -> Tensor:
 
 
 def _non_finite(episodes: Sequence[Episode], rows: np.ndarray, step: int) -> None:
-    from samenav.train.errors import NonFiniteProbabilityError
+    from samenav.errors import NonFiniteProbabilityError
 
     raise NonFiniteProbabilityError("action probabilities", None, None, [episodes[int(b)].instr_id for b in rows],
                                     f"(navigation step {step})")

@@ -154,7 +154,7 @@ def ensure_world(root: Path, preset: str, seed: int, layout: DataLayout | None =
     from samenav.world.build import MANIFEST
 
     if (root / MANIFEST).is_file() or (root / layout.connectivity_dir).is_dir():
-        from samenav.train.errors import DataNotFoundError
+        from samenav.errors import DataNotFoundError
         from samenav.world.build import read_manifest, stale_keys
 
         if not (root / MANIFEST).is_file():
@@ -240,7 +240,7 @@ class NavDataModule(L.LightningDataModule):
     ) -> None:
         super().__init__()
         if root is None and world_dir is None:
-            from samenav.train.errors import ConfigError
+            from samenav.errors import ConfigError
 
             raise ConfigError("data: set data.root (a DUET-style data folder) or data.world_dir (the embedded world)")
         self.root = Path(root if root is not None else world_dir).expanduser()  # type: ignore[arg-type]
@@ -257,7 +257,7 @@ class NavDataModule(L.LightningDataModule):
         try:
             self.layout = resolve_layout(self.root, layout)
         except ValueError as err:
-            from samenav.train.errors import ConfigError
+            from samenav.errors import ConfigError
 
             raise ConfigError(str(err)) from None
         self.resources = NavResources(self.layout, angle_feat_size=angle_feat_size, cache_size=feature_cache_size)
@@ -270,7 +270,7 @@ class NavDataModule(L.LightningDataModule):
     # -- configuration ---------------------------------------------------------------------------------------
     def validate_config(self) -> None:
         """Fail before anything is written: unknown tasks or splits, tasks in the wrong role, bad batching."""
-        from samenav.train.errors import ConfigError
+        from samenav.errors import ConfigError
 
         valid = ", ".join(TASKS)
         for task in [*self.train_tasks, *self.val_tasks]:
@@ -314,7 +314,7 @@ class NavDataModule(L.LightningDataModule):
 
     def ensure_data(self) -> Path:
         """Generate the embedded world if asked to; otherwise insist that ``root`` exists."""
-        from samenav.train.errors import DataNotFoundError
+        from samenav.errors import DataNotFoundError
 
         if self.generate:
             return ensure_world(self.root, self.world_preset, self.world_seed, self.layout)
@@ -328,7 +328,7 @@ class NavDataModule(L.LightningDataModule):
     def episodes(self, task: str, split: str, *, required: bool = True) -> list[Episode]:
         """Episodes of one task and split (cached; blinded if ``blind``). Missing optional splits give []."""
         from samenav.data.readers import read_episodes
-        from samenav.train.errors import DataNotFoundError
+        from samenav.errors import DataNotFoundError
 
         key = (task, split)
         if key not in self._cache:
@@ -364,7 +364,7 @@ class NavDataModule(L.LightningDataModule):
         """``samenav.data.check`` for the files this stage needs; stops with its list of what is missing or
         malformed before anything is trained (once per stage)."""
         from samenav.data.check import check, problems
-        from samenav.train.errors import DataNotFoundError
+        from samenav.errors import DataNotFoundError
 
         checked = getattr(self, "_checked", set())
         if stage in checked:

@@ -26,7 +26,7 @@ ANNOTATION_KEYS: Mapping[str, str] = TaskTable(lambda spec: spec.annotations)
 
 def layout_dir() -> Path:
     """``conf/data/layout``: the presets (the same files Hydra composes as ``data/layout=NAME``)."""
-    from samenav.train.config import CONF_DIR
+    from samenav import CONF_DIR
 
     return CONF_DIR / "data" / "layout"
 

@@ -31,7 +31,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from samenav.data.episode import Episode
+from samenav.episode import Episode
 from samenav.metrics import navigation as nav
 from samenav.sim.env import TrajectoryError, validate_trajectory
 from samenav.sim.graph import NavGraph

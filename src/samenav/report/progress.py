@@ -129,7 +129,7 @@ class BudgetProgressBar(TQDMProgressBar):
         if not force and now - self._written < self.write_every_s:
             return
         self._written = now
-        from samenav.train.results import atomic_write_json
+        from samenav.atomic import atomic_write_json
 
         atomic_write_json(self.output_dir / PROGRESS_FILE, info)
 

@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from samenav.data.episode import Episode
+from samenav.episode import Episode
 from samenav.sim import geometry as geo
 from samenav.sim.features import FeatureStore, ObjectStore
 from samenav.sim.graph import NavGraph

@@ -36,7 +36,8 @@ from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from samenav.atomic import write_atomically
+from samenav.atomic import atomic_write_json, write_atomically
+from samenav.atomic import json_default as _json_default
 from samenav.data.episode import Episode
 from samenav.tasks import get_task
 
@@ -76,20 +77,6 @@ def selection_score(per_task: Mapping[str, float]) -> float:
     """Mean of the per-task normalised SPLs (0 when nothing was evaluated)."""
     vals = [v for v in per_task.values() if math.isfinite(v)]
     return sum(vals) / len(vals) if vals else 0.0
-
-
-def atomic_write_json(path: str | Path, data: Any) -> Path:
-    """Write ``data`` as JSON to ``path`` so readers see either the old file or the new one, never a partial one."""
-    text = json.dumps(data, indent=1, sort_keys=True, allow_nan=False, default=_json_default) + "\n"
-    return write_atomically(path, lambda f: f.write(text.encode()))
-
-
-def _json_default(value: Any) -> Any:
-    if hasattr(value, "item"):  # numpy / torch scalars
-        return value.item()
-    if isinstance(value, Path):
-        return str(value)
-    raise TypeError(f"not JSON serialisable: {type(value).__name__}")
 
 
 def _finite(value: Any) -> float | None:

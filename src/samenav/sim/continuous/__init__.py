@@ -8,7 +8,6 @@
 - ``world``: house geometry per scan, rebuilt from a generated world's ``world.json``.
 """
 
-from samenav.data.episode import CONTINUOUS_TASKS
 from samenav.sim.continuous.controller import GoResult, go_to
 from samenav.sim.continuous.env import MAX_LOW_LEVEL_STEPS, ContinuousNavEnv, WaypointIndex, add_positions
 from samenav.sim.continuous.geodesic import GeodesicGrid
@@ -26,6 +25,7 @@ from samenav.sim.continuous.space import (
 )
 from samenav.sim.continuous.waypoints import Waypoint, WaypointConfig, heatmap, predict_waypoints
 from samenav.sim.continuous.world import ContinuousWorld, continuous_available, from_habitat, to_habitat
+from samenav.tasks import CONTINUOUS_TASKS
 
 __all__ = [
     "CONTINUOUS_METRIC_KEYS",

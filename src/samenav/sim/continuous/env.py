@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from samenav.data.episode import Episode
+from samenav.episode import Episode
 from samenav.sim import geometry as geo
 from samenav.sim.continuous.controller import go_to
 from samenav.sim.continuous.space import AgentState, HouseSpace

@@ -116,7 +116,9 @@ def r2r_ce_comparison(root: Path, predictors: dict[str, Any], max_episodes: int,
 
 
 def train_waypoints(cfg: DictConfig) -> dict[str, Any]:
+    from samenav.atomic import atomic_write_json
     from samenav.data.datamodule import ensure_world
+    from samenav.errors import ConfigError
     from samenav.sim.continuous.world import ContinuousWorld
     from samenav.sim.features import FeatureStore
     from samenav.train.errors import ConfigError
