@@ -160,6 +160,15 @@ def test_generated_episodes_follow_habitat_layout(tiny_world: Path, oce) -> None
         assert 2.0 <= score["ne"] <= 25.5 and score["sr"] == 0.0  # generated 2 .. 25 m from the nearest view point
 
 
+def test_worlds_without_the_task_files_skip_it(tiny_world: Path, tmp_path: Path) -> None:
+    from samenav.sim.continuous import continuous_available
+
+    assert continuous_available(tiny_world, "objnav_ce") and continuous_available(tiny_world, "r2r_ce")
+    (tmp_path / "world.json").write_text((tiny_world / "world.json").read_text())  # a world from before objnav_ce
+    assert continuous_available(tmp_path) and not continuous_available(tmp_path, "objnav_ce")
+    assert not continuous_available(tmp_path / "nowhere", "objnav_ce")
+
+
 def test_follower_reaches_goals_and_random_fails(oce) -> None:
     world, views, eps = oce
     env = ContinuousNavEnv(world, views)

@@ -1,11 +1,14 @@
-"""Continuous environment for the procedural world (R2R-CE, evaluation only; docs/continuous.md).
+"""Continuous environment for the procedural world (R2R-CE, ObjectNav-CE; evaluation only; docs/continuous.md).
 
 - ``space``: walls, sliding motion (STOP / FORWARD 0.25 m / TURN 15 deg), stair pads.
-- ``waypoints``: the non-learned candidate waypoint predictor (120 x 12 heat map from free-space depth, NMS).
+- ``waypoints``: the default, non-learned candidate waypoint predictor (120 x 12 heat map from free-space depth,
+  NMS); ``waypoint_model`` / ``train_waypoints``: the learned one and its training command.
 - ``controller``: turn toward a waypoint, walk until there, blocked or out of steps.
 - ``env``: ``ContinuousNavEnv``, batched, with ``sim.env.NavBatchEnv``'s observations, so ``agent.rollout`` runs.
-- ``geodesic`` and ``metrics``: free-space geodesics and NE / SR / OSR / SPL / nDTW / SDTW of low-level paths.
+- ``geodesic`` and ``metrics``: free-space geodesics and NE / SR / OSR / SPL / nDTW / SDTW of low-level paths
+  (ObjectNav-CE: Habitat's view-point success, SPL, SoftSPL).
 - ``world``: house geometry per scan, rebuilt from a generated world's ``world.json``.
+- ``habitat``: real scenes through habitat-sim (an optional import; not imported here).
 """
 
 from samenav.sim.continuous.controller import GoResult, go_to

@@ -203,6 +203,11 @@ class ContinuousNavEnv:
     def viewpoints(self) -> list[str]:
         return [e.current for e in self._elems]
 
+    def frontier(self, b: int) -> dict[str, tuple[np.ndarray, int]]:
+        """Element ``b``'s map nodes not visited yet (every waypoint it was offered): id -> (floor-level xy, floor);
+        ``step`` accepts any of them (the privileged followers read this)."""
+        return {k: (n.xy.copy(), n.floor) for k, n in self._elems[b].nodes.items() if not n.visited}
+
     def reset(self, episodes: Sequence[Episode]) -> list[Observation]:
         self.episodes = list(episodes)
         self._elems = []

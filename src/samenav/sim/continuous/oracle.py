@@ -100,36 +100,38 @@ def random_waypoints(
 def follow_goal(
     env: ContinuousNavEnv, episodes: Sequence[Episode], *, max_steps: int = 30, success_distance: float = 0.1
 ) -> list[dict[str, Any]]:
-    """The privileged ObjectNav-CE driver: each step the offered waypoint nearest (geodesically) to a goal view
-    point; it stops once within ``success_distance`` of one, or when no waypoint gets closer."""
+    """The privileged ObjectNav-CE driver: each step the unvisited map node (a waypoint offered now or earlier)
+    nearest (geodesically) to a goal view point; it stops once within ``success_distance`` of one, or when no such
+    node is nearer than where it stands."""
     from samenav.sim.continuous.metrics import view_points
 
     world = env.world
-    obs = env.reset(episodes)
+    env.reset(episodes)
     goals = [view_points(world, ep) for ep in episodes]
     done = [False] * len(episodes)
     for _ in range(max_steps):
         targets: list[str | None] = []
-        for b, (ep, o) in enumerate(zip(episodes, obs)):
-            grid, space = world.grid(ep.scan), world.space(ep.scan)
+        for b, ep in enumerate(episodes):
+            grid = world.grid(ep.scan)
             st = env.states[b]
             here = float(grid.distances_to_set(st.xy[None], np.array([st.floor]), *goals[b])[0])
-            if done[b] or here < success_distance or not o.candidates:
+            nodes = env.frontier(b)
+            if done[b] or here < success_distance or not nodes:
                 done[b] = True
                 targets.append(None)
                 continue
-            xy = np.array([c.position[:2] for c in o.candidates])
-            fl = np.array([space.floor_of_z(float(c.position[2]) - space.camera_height) for c in o.candidates])
-            cost = grid.distances_to_set(xy, fl, *goals[b])
+            ids = list(nodes)
+            cost = grid.distances_to_set(np.array([nodes[k][0] for k in ids]), np.array([nodes[k][1] for k in ids]),
+                                         *goals[b])  # fmt: skip
             best = int(np.argmin(cost))
             if cost[best] >= here - 0.05:
                 done[b] = True  # nothing gets closer: stop here
                 targets.append(None)
                 continue
-            targets.append(o.candidates[best].viewpoint)
+            targets.append(ids[best])
         if all(done):
             break
-        obs = env.step(targets)
+        env.step(targets)
     entries = [{"instr_id": ep.instr_id, "trajectory": [list(t) for t in traj]}
                for ep, traj in zip(episodes, env.trajectories)]  # fmt: skip
     return add_positions(env, entries)

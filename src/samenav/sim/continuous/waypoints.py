@@ -1,8 +1,9 @@
-"""Candidate waypoint predictor: a heat map over 120 angles x 12 distances from free-space depth, then NMS.
+"""The default candidate waypoint predictor: a heat map over 120 angles x 12 distances from free-space depth, NMS.
 
 The paper bridges discrete and continuous with Hong et al.'s *learned* predictor (RGB-D of 12 views -> heat map of
-120 angles (3 deg) x 12 distances (0.25 m), NMS, up to 5 waypoints). There is nothing to train it on here, so this
-predictor is **not learned**: it reads the same quantity a depth camera gives, the distance to the first wall along
+120 angles (3 deg) x 12 distances (0.25 m), NMS, up to 5 waypoints). samenav's learned one is
+``waypoint_model.LearnedPredictor``; this one, the default (it scored the higher R2R-CE SR, docs/continuous.md), is
+**not learned**: it reads the same quantity a depth camera gives, the distance to the first wall along
 each of the 120 headings (ray casting against the house's walls), and scores each (angle, distance) cell by
 
     heat = free * exp(-(r - target)^2 / (2 sigma^2)) * (0.3 + 0.7 * min(depth, d_open) / d_open)
@@ -12,7 +13,8 @@ with ``free`` = the cell keeps ``clearance`` and the ray up to it ``path_clearan
 the last factor favouring open directions (doors, corridors, across the room). A visible stair pad within reach is
 always proposed (a learned predictor sees the steps; ray casting cannot). NMS takes the hottest cell (ties: the
 direction farthest from those kept), suppresses its angular wedge (+- ``nms_window`` bins at every distance) and
-repeats, keeping at most ``max_waypoints`` cells above ``min_heat``.
+repeats, keeping at most ``max_waypoints`` cells above ``min_heat``. NMS and the stair rule are shared with the
+learned predictor (``waypoints_from_heat``).
 """
 
 from __future__ import annotations

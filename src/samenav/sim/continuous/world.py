@@ -28,9 +28,18 @@ __all__ = [
 MANIFEST = "world.json"
 
 
-def continuous_available(root: str | Path) -> bool:
-    """Whether ``root`` is a generated world (its house geometry can be rebuilt), i.e. R2R-CE can be evaluated."""
-    return (Path(root) / MANIFEST).is_file()
+def continuous_available(root: str | Path, task: str | None = None, layout: Any = None) -> bool:
+    """Whether ``root`` is a generated world (its house geometry can be rebuilt), i.e. a continuous task can be
+    evaluated; with ``task``, also whether the world holds that task's files (``layout``, default samenav's): a world
+    generated before ObjectNav-CE existed has none (regenerate it to get them)."""
+    if not (Path(root) / MANIFEST).is_file():
+        return False
+    if task is None:
+        return True
+    from samenav.data.layout import DataLayout
+
+    layout = layout if layout is not None else DataLayout(Path(root))
+    return any(layout.annotations(task, split).exists() for split in layout.task_splits(task))
 
 
 def from_habitat(p: Sequence[float]) -> np.ndarray:
