@@ -121,8 +121,6 @@ def train_waypoints(cfg: DictConfig) -> dict[str, Any]:
     from samenav.errors import ConfigError
     from samenav.sim.continuous.world import ContinuousWorld
     from samenav.sim.features import FeatureStore
-    from samenav.train.errors import ConfigError
-    from samenav.train.results import atomic_write_json
 
     if int(cfg.max_steps) < 1 or int(cfg.batch_size) < 1:
         raise ConfigError(f"max_steps and batch_size must be >= 1, got {cfg.max_steps} and {cfg.batch_size}")
