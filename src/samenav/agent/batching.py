@@ -1,7 +1,7 @@
 """Observations -> padded tensors, once per navigation step.
 
 Everything per element is plain numpy stacking; the result is moved to the policy's device with one
-``torch.from_numpy`` per field, so the batch costs a handful of tensor ops whatever its size.
+:func:`device_tensor` per field, so the batch costs a handful of tensor ops whatever its size.
 """
 
 from __future__ import annotations
@@ -12,12 +12,29 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
+from torch import Tensor
 
 from samenav.models.inputs import PanoramaInputs, TextInputs
 
 if TYPE_CHECKING:
     from samenav.data.episode import Episode
     from samenav.sim.env import Observation
+
+
+def device_tensor(array: np.ndarray, device: torch.device | str) -> Tensor:
+    """``array`` as a tensor on ``device`` without a host synchronisation.
+
+    On the CPU the tensor shares the array's memory. On CUDA a blocking copy from pageable memory waits for the
+    stream (a sync at every navigation step); from pinned memory with ``non_blocking`` it is queued behind the
+    kernels already launched, and the pinned buffer lives until the copy is done (torch's caching host allocator).
+    """
+    tensor = torch.from_numpy(array)
+    device = torch.device(device)
+    if device.type == "cpu":
+        return tensor
+    if device.type == "cuda":
+        return tensor.pin_memory().to(device, non_blocking=True)
+    return tensor.to(device)
 
 
 @dataclass
@@ -93,15 +110,13 @@ def batch_observations(observations: Sequence[Observation], device: torch.device
         oang, _ = _stack_padded([p[1] for p in parts], width, (angle_dim,))
         boxes, _ = _stack_padded([p[2] for p in parts], width, (3,))
         obj_directions = _object_directions(oang, observations, width)
-        obj_feats, obj_angles, obj_boxes, obj_mask = (
-            torch.from_numpy(x).to(device) for x in (feats, oang, boxes, mask)
-        )
+        obj_feats, obj_angles, obj_boxes, obj_mask = (device_tensor(x, device) for x in (feats, oang, boxes, mask))
 
     inputs = PanoramaInputs(
-        view_feats=torch.from_numpy(views).to(device),
-        view_angles=torch.from_numpy(angles).to(device),
+        view_feats=device_tensor(views, device),
+        view_angles=device_tensor(angles, device),
         view_mask=torch.ones(b_size, num_views, dtype=torch.bool, device=device),
-        cand_mask=torch.from_numpy(cand_mask).to(device),
+        cand_mask=device_tensor(cand_mask, device),
         obj_feats=obj_feats,
         obj_angles=obj_angles,
         obj_boxes=obj_boxes,
@@ -149,10 +164,10 @@ def text_inputs(episodes: Sequence[Episode], device: torch.device | str = "cpu")
     ids[mask] = np.fromiter((t for e in episodes for t in e.instr_encoding), dtype=np.int64, count=int(lengths.sum()))
     task_ids = np.array([e.task_id for e in episodes], dtype=np.int64)
     return TextInputs(
-        ids=torch.from_numpy(ids).to(device),
-        mask=torch.from_numpy(mask).to(device),
-        task_ids=torch.from_numpy(task_ids).to(device),
+        ids=device_tensor(ids, device),
+        mask=device_tensor(mask, device),
+        task_ids=device_tensor(task_ids, device),
     )
 
 
-__all__ = ["ObservationBatch", "batch_observations", "text_inputs"]
+__all__ = ["ObservationBatch", "batch_observations", "device_tensor", "text_inputs"]

@@ -29,7 +29,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from samenav.agent.batching import ObservationBatch
+from samenav.agent.batching import ObservationBatch, device_tensor
 from samenav.models.inputs import NavInputs, PanoramaState, masked_mean
 
 if TYPE_CHECKING:
@@ -239,7 +239,7 @@ class GraphMemory:
         dev = embeds.device
 
         def t(x: list[int] | np.ndarray) -> Tensor:
-            return torch.as_tensor(x, dtype=torch.long, device=dev)
+            return device_tensor(np.asarray(x, dtype=np.int64), dev)
 
         sums = self._sums.index_put((t(visit_b), t(visit_k)), avg[t(visit_i)])
         self._counts[visit_b, visit_k] = 1.0
@@ -249,10 +249,12 @@ class GraphMemory:
             np.add.at(self._counts, (np.asarray(acc_b), np.asarray(acc_s)), 1.0)
         self._sums = sums
 
-    def record_stop(self, stop_probs: np.ndarray, active: np.ndarray) -> None:
-        """Remember P(stop) at each active element's current node (overwritten on revisit, as in DUET)."""
-        idx = np.flatnonzero(active)
-        self.stop_probs[idx, self.cur[idx]] = stop_probs[idx]
+    def record_stop(self, stop_probs: np.ndarray, elems: np.ndarray, slots: np.ndarray | None = None) -> None:
+        """Remember P(stop) ``stop_probs[i]`` of element ``elems[i]`` at its node ``slots[i]`` (default: its current
+        node; a rollout that decodes its steps after the fact passes the nodes of then), overwritten on revisit as
+        in DUET."""
+        elems = np.asarray(elems, dtype=np.int64)
+        self.stop_probs[elems, self.cur[elems] if slots is None else slots] = stop_probs
 
     # -- queries -------------------------------------------------------------------------------------------
     @property
@@ -290,11 +292,11 @@ class GraphMemory:
         valid = np.arange(m)[None, :] < n_nodes[:, None]  # (B, M)
 
         # global branch
-        counts = torch.from_numpy(self._counts[rows, :m]).to(dev, dtype).clamp_min(1.0).unsqueeze(-1)
+        counts = device_tensor(self._counts[rows, :m], dev).to(dtype).clamp_min(1.0).unsqueeze(-1)
         if self._sums is None:
             sums = pano.embeds.new_zeros(b_size, m, hidden)
         else:
-            sums = self._sums[:, :m] if elems is None else self._sums[torch.from_numpy(rows).to(dev), :m]
+            sums = self._sums[:, :m] if elems is None else self._sums[device_tensor(rows, dev), :m]
         gmap_embeds = torch.cat([pano.embeds.new_zeros(b_size, 1, hidden), sums / counts], 1)
 
         node_fts = self._pos_fts(obs, rows, m, valid)  # (B, M, 7)
@@ -333,7 +335,7 @@ class GraphMemory:
         local_pos[:, :, 7:][cand] = gmap_pos[np.nonzero(cand)[0], local_to_global[cand]]
 
         def t(x: np.ndarray) -> Tensor:
-            return torch.from_numpy(x).to(dev)
+            return device_tensor(x, dev)
 
         return NavInputs(
             gmap_embeds=gmap_embeds,
