@@ -64,14 +64,29 @@ def test_moe_pretraining_is_refused(pretrain_cfg, tmp_path):
         pretrain(pretrain_cfg(tmp_path / "run", "+moe.routing=multi"))
 
 
-def test_cli_exits_2_on_an_unknown_source(tiny_world, tmp_path):
+@pytest.mark.parametrize(("override", "named"), [("+data.sources.r2r_ce=1", "r2r_ce"),
+                                                 ("+proxy.tasks.itm=1", "valid tasks: mlm, mrc, sap, og")])
+def test_cli_exits_2_on_an_unknown_source_or_proxy_task(override, named, tiny_world, tmp_path):
     proc = subprocess.run(
         [sys.executable, "-m", "samenav.pretrain", "profile=smoke", "logger=csv", f"data.root={tiny_world}",
-         "+data.sources.r2r_ce=1", f"hydra.run.dir={tmp_path / 'run'}"],
+         override, f"hydra.run.dir={tmp_path / 'run'}"],
         capture_output=True, text=True, timeout=120,
     )  # fmt: skip
     assert proc.returncode == 2, proc.stderr[-2000:]
-    assert "r2r_ce" in proc.stderr and "valid" in proc.stderr
+    assert named in proc.stderr and "valid" in proc.stderr and "Traceback" not in proc.stderr
+    assert not (tmp_path / "run" / "policy.pt").exists()
+
+
+def test_object_mrc_is_duets_reverie_recipe_and_off_by_default(pretrain_cfg, tmp_path):
+    """Absent from conf/pretrain.yaml (views only: the cached quick checkpoint's config key stays what it was);
+    +experiment=duet_reverie masks objects at DUET's rate; without the world's own object targets it is refused
+    before anything is written."""
+    assert "mrc_obj_mask_rate" not in pretrain_cfg(tmp_path / "a").proxy
+    cfg = pretrain_cfg(tmp_path / "run", "+experiment=duet_reverie")
+    assert cfg.proxy.mrc_obj_mask_rate == 0.15 and dict(cfg.data.sources) == {"scalevln": 0, "r2r": 0, "reverie": 1}
+    with pytest.raises(ConfigError, match="mrc_obj_mask_rate needs per-object class targets"):
+        pretrain(cfg)  # pretrain_cfg names an MRC target file, which has no objects' targets
+    assert not (tmp_path / "run").exists()
 
 
 def test_short_group_names_pick_the_pretraining_groups(tiny_world):

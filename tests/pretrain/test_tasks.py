@@ -133,3 +133,101 @@ def test_task_names_and_mix():
     rng = np.random.default_rng(0)
     draws = [draw_task({"mlm": 1.0, "sap": 3.0}, rng) for _ in range(2000)]
     assert 0.72 < draws.count("sap") / len(draws) < 0.78
+
+
+def test_object_targets_are_distributions_that_peak_at_the_objects_category(tiny_world):
+    """The world's classifier on its REVERIE object features: each object's distribution over the view targets'
+    classes puts most mass on the category the world gave it (BBoxes.json's name)."""
+    import json
+
+    import h5py
+
+    from samenav.data.layout import DataLayout
+    from samenav.pretrain.data import ObjectClasses
+    from samenav.world import catalog
+    from samenav.world.writers.view_classes import class_names
+
+    classes = ObjectClasses(tiny_world, 0.1)
+    assert classes.classes == class_names() and classes.num_classes == len(class_names())
+    # hand-built: an object whose feature is a class's vocabulary vector is classified as that class
+    pick = [classes.classes.index(c) for c in classes.classes if c.startswith("object:")][:3]
+    probs = classes(classes.vectors[pick] * 2.0)
+    np.testing.assert_allclose(probs.sum(1), 1.0, atol=1e-5)
+    assert probs.argmax(1).tolist() == pick
+    by_name = {catalog.object_name(c): c for c in catalog.CATEGORIES}  # BBoxes.json names objects by text name
+    layout = DataLayout(tiny_world)
+    names = json.loads(layout.path("reverie_bboxes").read_text())
+    checked = 0
+    with h5py.File(layout.object_features("reverie"), "r") as f:
+        for key in sorted(f)[:20]:
+            ids = [i.decode() if isinstance(i, bytes) else str(i) for i in f[key].attrs["obj_ids"]]
+            if not ids:
+                continue
+            probs = classes(np.asarray(f[key]))
+            np.testing.assert_allclose(probs.sum(1), 1.0, atol=1e-5)
+            named = [j for j, i in enumerate(ids) if i in names.get(key, {})]  # BBoxes.json: the objects within 3 m
+            want = [classes.classes.index(f"object:{by_name[names[key][ids[j]]['name']]}") for j in named]
+            assert probs[named].argmax(1).tolist() == want, key
+            checked += len(named)
+    assert checked > 0
+
+
+def _obj_run(model, world_data, view_classes_file, rate):
+    """MRC on REVERIE episodes; also the panorama inputs the policy read at each step of the walk."""
+    from samenav.pretrain.data import ObjectClasses
+
+    policy, heads = model
+    seen = []
+    encode = policy.encode_panorama
+
+    def spy(inputs):
+        seen.append(inputs)
+        return encode(inputs)
+
+    policy.encode_panorama = spy
+    record: list[dict] = []
+    episodes = world_data.train_episodes["reverie"][:6]
+    try:
+        result = run_task("mrc", policy, heads, world_data.resources.env("reverie"), episodes,
+                          np.random.default_rng(0), graphs=world_data.resources.graphs,
+                          view_classes=ViewClassStore(view_classes_file), mrc_obj_mask_rate=rate,
+                          object_classes=ObjectClasses(world_data.root, 0.1), record=record)  # fmt: skip
+    finally:
+        del policy.encode_panorama
+    return result, record, seen, episodes
+
+
+def test_mrc_masks_objects_and_predicts_their_classes(model, world_data, view_classes_file):
+    with_objects, record, seen, episodes = _obj_run(model, world_data, view_classes_file, 0.15)
+    views_only, plain, seen_plain, _ = _obj_run(model, world_data, view_classes_file, None)
+    views = sum(int(t["picked"].sum()) for t in record)
+    objects = sum(int(t["picked_objects"].sum()) for t in record)
+    assert objects > 0 and with_objects.count == views + objects  # one loss term per masked view and object
+    assert views_only.count == views and all("picked_objects" not in t for t in plain)
+    ends = np.array([len(e.path) - 1 for e in episodes])
+    # objects are drawn after the views: the first readout step masks the same views either way
+    np.testing.assert_array_equal(record[0]["picked"], plain[0]["picked"])
+    for trace in record:
+        picked = trace["picked_objects"]
+        np.testing.assert_allclose(trace["object_targets"].sum(1), 1.0, atol=1e-5)
+        assert len(trace["object_targets"]) == picked.sum()
+        rows = np.flatnonzero(ends >= trace["step"]).tolist()  # the batch rows still walking at this step
+        pos = torch.tensor([rows.index(b) for b in trace["elems"]])
+        mask = seen[trace["step"]].obj_mask[pos].numpy()
+        assert (picked <= mask).all() and picked[mask.any(1)].any(1).all()  # real objects, one per panorama at least
+        masked = seen[trace["step"]].obj_feats[pos].numpy()
+        raw = seen_plain[trace["step"]].obj_feats[pos].numpy()
+        assert (masked[picked] == 0).all() and (raw[picked] != 0).any()  # the picked objects' features zeroed
+        np.testing.assert_array_equal(masked[~picked], raw[~picked])  # the others kept
+    policy, heads = model
+    with pytest.raises(ValueError, match="mrc_obj_mask_rate needs per-object class targets"):
+        run_task("mrc", policy, heads, world_data.resources.env("reverie"), episodes[:2], np.random.default_rng(0),
+                 graphs=world_data.resources.graphs, view_classes=ViewClassStore(view_classes_file),
+                 mrc_obj_mask_rate=0.15)  # fmt: skip
+
+
+def test_object_targets_come_from_the_worlds_own_classifier_only(tiny_world, view_classes_file):
+    from samenav.pretrain.data import PretrainDataModule
+
+    assert PretrainDataModule(sources={"reverie": 1}, root=tiny_world, mrc_targets=view_classes_file).object_classes \
+        is None  # targets from a file: no per-object file to go with them  # fmt: skip

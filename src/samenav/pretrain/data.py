@@ -48,6 +48,32 @@ def check_unseen_houses(sources: Mapping[str, Sequence[Episode]], unseen: Mappin
                               f"house(s): {where}; pretraining must only see training houses")
 
 
+class ObjectClasses:
+    """Per-object MRC targets of a generated world: its classifier (the one that writes the view targets,
+    :mod:`samenav.world.writers.view_classes`) on the object features, (K, D) -> (K, C) over the same classes.
+    The world builds an object's feature from its category's vocabulary vector (plus colour and material), so the
+    distribution peaks at the object's category, which the world knows."""
+
+    def __init__(self, root: Path, temperature: float) -> None:
+        from samenav.world.build import read_manifest
+        from samenav.world.camera import VisualVocabulary
+        from samenav.world.writers.view_classes import class_names, class_vectors
+
+        camera = read_manifest(root)["config"]["camera"]
+        self.vectors = class_vectors(VisualVocabulary(int(camera["feature_dim"]), int(camera["vocab_seed"])))
+        self.classes = class_names()
+        self.temperature = float(temperature)
+
+    @property
+    def num_classes(self) -> int:
+        return len(self.classes)
+
+    def __call__(self, feats: np.ndarray) -> np.ndarray:
+        from samenav.world.writers.view_classes import view_class_probs
+
+        return view_class_probs(np.asarray(feats, dtype=np.float64), self.vectors, self.temperature)
+
+
 class PretrainDataModule(NavDataModule):
     """``sources``: task -> mix ratio (ScaleVLN-style augmentation and the tasks' training splits).
 
@@ -67,6 +93,7 @@ class PretrainDataModule(NavDataModule):
         self.mrc_targets = None if mrc_targets is None else Path(mrc_targets).expanduser()
         self.mrc_temperature = mrc_temperature
         self._view_classes: Any = None
+        self._object_classes: ObjectClasses | None = None
 
     def validate_config(self) -> None:
         for task in self.train_tasks:  # first: the parent's messages name the training command's keys
@@ -128,8 +155,26 @@ class PretrainDataModule(NavDataModule):
             self._view_classes = ViewClassStore(path, cache_size=self.resources.cache_size)
         return self._view_classes
 
+    @property
+    def object_classes(self) -> ObjectClasses | None:
+        """The per-object MRC targets (``proxy.mrc_obj_mask_rate``): a generated world's own, where its view targets
+        are its own too (same classes); None otherwise (real data has no per-object class file yet)."""
+        from samenav.world.build import MANIFEST
+
+        if self._object_classes is None and self.mrc_targets is None and (self.root / MANIFEST).is_file():
+            from samenav.world.writers.view_classes import DEFAULT_TEMPERATURE
+
+            temperature = DEFAULT_TEMPERATURE if self.mrc_temperature is None else float(self.mrc_temperature)
+            classes = ObjectClasses(self.root, temperature)
+            store = self.view_classes
+            if store is not None and store.classes is not None and store.classes != classes.classes:
+                raise ConfigError(f"{store.path}: its classes are not the world's classifier's; delete it to have "
+                                  "it rewritten, or drop proxy.mrc_obj_mask_rate")  # fmt: skip
+            self._object_classes = classes
+        return self._object_classes
+
     def __getstate__(self) -> dict[str, Any]:
         return {**self.__dict__, "_view_classes": None}
 
 
-__all__ = ["HELDOUT", "UNSEEN_SPLITS", "PretrainDataModule", "check_unseen_houses", "split_heldout"]
+__all__ = ["HELDOUT", "UNSEEN_SPLITS", "ObjectClasses", "PretrainDataModule", "check_unseen_houses", "split_heldout"]

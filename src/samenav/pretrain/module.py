@@ -58,7 +58,14 @@ class PretrainLightningModule(NavLightningModule):
                         graphs=self.resources.graphs, view_classes=dm.view_classes if task == "mrc" else None,
                         mlm_mask_rate=float(self.proxy["mlm_mask_rate"]),
                         mrc_mask_rate=float(self.proxy["mrc_mask_rate"]),
-                        sap_ends=tuple(self.proxy["sap_ends"]))  # fmt: skip
+                        sap_ends=tuple(self.proxy["sap_ends"]), mrc_obj_mask_rate=self._obj_rate,
+                        object_classes=dm.object_classes if task == "mrc" and self._obj_rate else None)  # fmt: skip
+
+    @property
+    def _obj_rate(self) -> float | None:
+        """``proxy.mrc_obj_mask_rate``: MRC masks the read panorama's objects too (absent: views only)."""
+        rate = self.proxy.get("mrc_obj_mask_rate")
+        return None if rate is None else float(rate)
 
     def batch_tasks(self, batch: list[Any]) -> dict[str, float]:
         have_mrc = self.heads.mrc is not None and self.trainer.datamodule.view_classes is not None

@@ -165,6 +165,9 @@ def pretrain(cfg: DictConfig) -> dict[str, Any]:
             raise ConfigError("proxy.tasks has mrc but data.root has no view class targets: set data.mrc_targets="
                               "<per-view class distributions keyed like the view features> or drop mrc")
         mrc_classes = int(store.num_classes)
+        if cfg.proxy.get("mrc_obj_mask_rate") is not None and dm.object_classes is None:
+            raise ConfigError("proxy.mrc_obj_mask_rate needs per-object class targets: the generated world's own "
+                              "(data.root a generated world, data.mrc_targets unset); drop it for views only")
     module = build_pretrain_module(cfg, mrc_classes)
     ckpt = resolve_ckpt_path(cfg.get("ckpt_path"), out)
     if ckpt is not None:

@@ -13,7 +13,8 @@ reads the model there:
   labelled node; the loss is the sum of the three cross-entropies (DUET).
 * ``mrc``: the path end; views of that panorama are masked at ``mrc_mask_rate`` (features zeroed) and the local
   branch's outputs of the masked views predict their class distribution (KL divergence to the target, DUET's
-  MRC-kl).
+  MRC-kl). With ``mrc_obj_mask_rate`` the panorama's objects are masked too and predict theirs with the same head
+  (DUET's REVERIE recipe: one classifier where objects and views share the classes; the losses pooled).
 * ``mlm``: the path end, i.e. the whole trajectory's map. Instruction tokens masked by BERT's rule are predicted
   from the text attending to the map nodes through the global layers' cross-attention and to the last panorama
   through the local layers' (:meth:`samenav.pretrain.heads.PretrainHeads.lang_to_vision`).
@@ -24,7 +25,7 @@ reads the model there:
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -177,6 +178,8 @@ def run_task(
     mlm_mask_rate: float = 0.15,
     mrc_mask_rate: float = 0.15,
     sap_ends: Sequence[float] = SAP_ENDS,
+    mrc_obj_mask_rate: float | None = None,
+    object_classes: Callable[[np.ndarray], np.ndarray] | None = None,
     record: list[dict[str, Any]] | None = None,
 ) -> TaskResult:
     """Walk the batch along its reference paths and compute ``task``'s loss at each element's readout step.
@@ -184,11 +187,18 @@ def run_task(
     ``record``: a list that gets, per readout step, the elements read there, their step and their labels (map
     token, its viewpoint and local token for SAP; object index and id for OG; the picked views for MRC; text
     labels for MLM): what the tests check against the expert and the annotations.
+
+    ``mrc_obj_mask_rate`` (None: objects are not masked) and ``object_classes`` ((K, D) object features -> (K, C)
+    class distributions over the view targets' classes): MRC on the read panorama's objects as well.
     """
     if task not in PROXY_TASKS:
         raise ValueError(f"unknown proxy task {task!r}; valid tasks: {', '.join(PROXY_TASKS)}")
     if task == "mrc" and (view_classes is None or heads.mrc is None):
         raise ValueError("mrc needs view class targets (data.mrc_targets) and an MRC head")
+    mask_objects = task == "mrc" and mrc_obj_mask_rate is not None
+    if mask_objects and object_classes is None:
+        raise ValueError("proxy.mrc_obj_mask_rate needs per-object class targets: the generated world's own "
+                         "(data.root a generated world, data.mrc_targets unset)")  # fmt: skip
     if task == "mlm" and (heads.mlm is None or heads.lang_layers is None or heads.local_lang_layers is None):
         raise ValueError("mlm needs the MLM head")
     device = next(policy.parameters()).device
@@ -212,12 +222,19 @@ def run_task(
         rows = np.flatnonzero(steps >= step)
         batch = batch_observations([obs[b] for b in rows.tolist()], device)
         inputs = batch.inputs
-        picked = None
+        picked = picked_obj = raw_obj = None
         here = np.flatnonzero(steps[rows] == step)
         if task == "mrc" and len(here):  # DUET masks the views of the panorama it reads (the trajectory's last)
+            later = torch.from_numpy(steps[rows] != step).to(device)
             picked = mask_views(inputs.view_mask, mrc_mask_rate, rng)
-            picked[torch.from_numpy(steps[rows] != step).to(device)] = False
+            picked[later] = False
             inputs = dataclasses.replace(inputs, view_feats=inputs.view_feats.masked_fill(picked.unsqueeze(-1), 0.0))
+            if mask_objects and inputs.obj_feats is not None and inputs.num_objects > 0:
+                assert mrc_obj_mask_rate is not None and inputs.obj_mask is not None
+                picked_obj = mask_views(inputs.obj_mask, mrc_obj_mask_rate, rng)
+                picked_obj[later] = False
+                raw_obj = inputs.obj_feats
+                inputs = dataclasses.replace(inputs, obj_feats=raw_obj.masked_fill(picked_obj.unsqueeze(-1), 0.0))
         pano = policy.encode_panorama(inputs)
         memory.update(batch, pano, rows)
         if len(here):
@@ -265,11 +282,19 @@ def run_task(
                     view_classes[batch.scans[i], batch.viewpoints[i]][chosen[j].cpu().numpy()]
                     for j, i in enumerate(here.tolist())
                 ])).to(device)  # fmt: skip
+                trace.update(picked=chosen.cpu().numpy(), targets=target.cpu().numpy())
+                if picked_obj is not None:  # the masked objects: same head, their targets pooled with the views'
+                    assert raw_obj is not None and object_classes is not None
+                    chosen_obj = picked_obj[index]
+                    obj_target = torch.from_numpy(np.asarray(
+                        object_classes(raw_obj[index][chosen_obj].cpu().numpy()), dtype=np.float32)).to(device)
+                    views = torch.cat([views, l_out[:, 1 + nav.num_views:][chosen_obj]])
+                    target = torch.cat([target, obj_target])
+                    trace.update(picked_objects=chosen_obj.cpu().numpy(), object_targets=obj_target.cpu().numpy())
                 logits = heads.mrc(views)
                 loss = F.kl_div(F.log_softmax(logits, -1), target, reduction="none").sum()
                 hit = logits.detach().argmax(1) == target.argmax(1)
                 result.add(loss, len(target), int(hit.sum()))
-                trace.update(picked=chosen.cpu().numpy(), targets=target.cpu().numpy())
             else:  # mlm
                 assert text_labels is not None and heads.mlm is not None
                 gb, lb = policy.global_branch, policy.local_branch
