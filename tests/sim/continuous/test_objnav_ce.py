@@ -7,6 +7,7 @@ from __future__ import annotations
 import gzip
 import json
 import math
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -161,12 +162,20 @@ def test_generated_episodes_follow_habitat_layout(tiny_world: Path, oce) -> None
 
 
 def test_worlds_without_the_task_files_skip_it(tiny_world: Path, tmp_path: Path) -> None:
+    from samenav.data.datamodule import NavDataModule
     from samenav.sim.continuous import continuous_available
 
-    assert continuous_available(tiny_world, "objnav_ce") and continuous_available(tiny_world, "r2r_ce")
+    def files(root: Path) -> list[Path]:
+        return [DataLayout(root).annotations("objnav_ce", s) for s in ("train", "val_seen", "val_unseen", "test")]
+
+    assert continuous_available(tiny_world, files(tiny_world))
     (tmp_path / "world.json").write_text((tiny_world / "world.json").read_text())  # a world from before objnav_ce
-    assert continuous_available(tmp_path) and not continuous_available(tmp_path, "objnav_ce")
-    assert not continuous_available(tmp_path / "nowhere", "objnav_ce")
+    shutil.copytree(tiny_world / "R2R_CE", tmp_path / "R2R_CE")
+    assert continuous_available(tmp_path) and not continuous_available(tmp_path, files(tmp_path))
+    assert not continuous_available(tmp_path / "nowhere")
+    tasks = ["r2r", "r2r_ce", "objnav_ce"]
+    assert NavDataModule(tiny_world, ["r2r"], tasks).eval_tasks == tasks
+    assert NavDataModule(tmp_path, ["r2r"], tasks).eval_tasks == ["r2r", "r2r_ce"]  # skipped with a warning
 
 
 def test_follower_reaches_goals_and_random_fails(oce) -> None:

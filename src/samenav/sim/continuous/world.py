@@ -9,7 +9,7 @@ manifest's config and seed. Coordinates of R2R-CE episodes are Habitat's (y up, 
 from __future__ import annotations
 
 from collections import OrderedDict
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -28,18 +28,13 @@ __all__ = [
 MANIFEST = "world.json"
 
 
-def continuous_available(root: str | Path, task: str | None = None, layout: Any = None) -> bool:
+def continuous_available(root: str | Path, files: Iterable[str | Path] | None = None) -> bool:
     """Whether ``root`` is a generated world (its house geometry can be rebuilt), i.e. a continuous task can be
-    evaluated; with ``task``, also whether the world holds that task's files (``layout``, default samenav's): a world
-    generated before ObjectNav-CE existed has none (regenerate it to get them)."""
+    evaluated; with ``files`` (a task's annotation files), also whether the world holds any of them: a world
+    generated before ObjectNav-CE existed has none of its files (regenerate it to get them)."""
     if not (Path(root) / MANIFEST).is_file():
         return False
-    if task is None:
-        return True
-    from samenav.data.layout import DataLayout
-
-    layout = layout if layout is not None else DataLayout(Path(root))
-    return any(layout.annotations(task, split).exists() for split in layout.task_splits(task))
+    return files is None or any(Path(f).exists() for f in files)
 
 
 def from_habitat(p: Sequence[float]) -> np.ndarray:
