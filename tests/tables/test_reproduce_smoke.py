@@ -32,6 +32,13 @@ FAST = [
     "++eval_max_episodes=4",
     "report=false",  # each row's run report has its own tests (tests/report)
 ]
+# The smoke pretraining the `init: pretrained` rows start from, shortened the same way (its cache in tmp_path).
+PRETRAIN_FAST = ["logger=csv", "trainer.max_steps=1",
+                 "trainer.val_check_interval=1", "data.batch_size=2", "data.heldout_max_episodes=2"]  # fmt: skip
+
+
+def _pretrain_overrides(tiny_world: Path, tmp_path: Path) -> str:
+    return f"pretrain_overrides=[{','.join([*PRETRAIN_FAST, f'data.root={tiny_world}', f'paths.data_dir={tmp_path}'])}]"
 
 
 def _reproduce(*args: str, timeout: float = 900) -> subprocess.CompletedProcess[str]:
@@ -72,7 +79,7 @@ def test_smoke_tables_from_real_runs(specs: dict[str, TableSpec], tiny_world: Pa
     runs, results = tmp_path / "runs", tmp_path / "results"
     common = [
         "profile=smoke", f"specs_dir={specs_dir}", f"runs_dir={runs}", f"results_dir={results}",
-        f"train_overrides=[{','.join([*FAST, f'data.root={tiny_world}'])}]",
+        f"train_overrides=[{','.join([*FAST, f'data.root={tiny_world}'])}]", _pretrain_overrides(tiny_world, tmp_path),
     ]  # fmt: skip
     first = _reproduce(*common, "seeds=[0,1]", "jobs=2", "only=[balance/lambda_0_2,moe_routing/same]")
     log = first.stdout + first.stderr
@@ -138,6 +145,16 @@ def test_smoke_tables_from_real_runs(specs: dict[str, TableSpec], tiny_world: Pa
     assert list((out / "routing").glob("moe_routing__same.png"))  # expert usage per task and step
     assert "moe_routing" in (out / "README.md").read_text()
 
+    # the SAME row started from the smoke pretraining, made once when the sweep started, and the table names it
+    record = json.loads((runs / "smoke" / "moe_routing" / "same" / "seed0" / "run.json").read_text())
+    start = tmp_path / record["init"]["checkpoint"]
+    assert record["init"]["mode"] == "pretrained" and start.is_file() and start.parent.parent == tmp_path / "pretrained"
+    assert record["init"]["key"] == start.parent.name and start.parent.name.startswith("smoke-")
+    config = json.loads((runs / "smoke" / "moe_routing" / "same" / "seed1" / "config.json").read_text())
+    assert Path(config["init_from"]) == start
+    assert f"initialisation — the pretrained checkpoint `{start.parent.name}`" in (out / "moe_routing.md").read_text()
+    assert "pretraining the initialisation" in log and log.count("pretraining the initialisation") == 1
+
     metrics = runs / "smoke" / "moe_routing" / "same" / "seed0" / "metrics.json"
     stamp = metrics.stat().st_mtime_ns
     again = _reproduce(*common, "seeds=[0,1]", "only=[moe_routing/same]", "tables=[moe_routing]", timeout=300)
@@ -155,6 +172,7 @@ def test_hydra_launcher_runs_one_row_as_a_one_job_multirun(tiny_world: Path, tmp
     done = _reproduce(
         "profile=smoke", f"runs_dir={runs}", f"results_dir={results}", "hydra_launcher=basic", "tables=[balance]",
         "only=[balance/lambda_1_0]", f"train_overrides=[{','.join([*FAST, f'data.root={tiny_world}'])}]",
+        _pretrain_overrides(tiny_world, tmp_path),
     )  # fmt: skip
     assert done.returncode == 0, done.stdout + done.stderr
     run = runs / "smoke" / "balance" / "lambda_1_0" / "seed0"
