@@ -19,7 +19,7 @@ from typing import Any
 import torch
 from torch import Tensor, nn
 
-from samenav.data.episode import TASKS
+from samenav.tasks import num_tasks as embedding_rows
 
 from .dropout import Dropout
 from .inputs import NavInputs, NavOutput, PanoramaInputs, PanoramaState, RoutingInfo, TextInputs, TextState
@@ -220,7 +220,7 @@ class SAMEPolicy(nn.Module):
         max_text_len: int = 512,
         type_vocab_size: int = 2,
         max_action_steps: int = 100,
-        num_tasks: int = len(TASKS),
+        num_tasks: int = embedding_rows(),  # the registry's: continuous twins share their task's row
         dropout: float = 0.1,
         attn_dropout: float = 0.1,
         feat_dropout: float = 0.4,
