@@ -92,3 +92,21 @@ def test_a_damaged_results_file_stops_reproduce_before_any_run(recorded: Path, t
     with pytest.raises(SystemExit, match=r"moe_routing\.json: unreadable results file .*move it away"):
         reproduce(opts, log=lambda _: None)
     assert not (tmp_path / "runs").exists()  # nothing was launched
+
+
+@pytest.mark.parametrize("profile", ["smoke", "quick"])
+def test_the_committed_tables_render_from_their_records(specs, profile: str, tmp_path: Path) -> None:
+    """What ``collect_only=true`` writes on a checkout without run folders is the committed text, byte for byte (a
+    spec or renderer change shows up here until the tables are re-rendered). Table 5 is left out: its spec changes
+    with the continuous environment, which re-renders it."""
+    from samenav.tables.reproduce import ROOT
+
+    out = ROOT / "experiments" / "results" / profile
+    runs = recorded_runs(out, specs, tmp_path, profile)
+    for sid, spec in specs.items():
+        if sid == "continuous":
+            continue
+        committed = json.loads((out / f"{sid}.json").read_text())
+        table = collect_table(spec, tmp_path, profile, tuple(committed["seeds"]), runs)
+        assert to_json_text(table) == (out / f"{sid}.json").read_text(), sid
+        assert to_markdown(table) == (out / f"{sid}.md").read_text(), sid

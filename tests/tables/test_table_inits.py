@@ -109,7 +109,7 @@ def test_runs_record_their_start_and_the_table_names_it(specs, tmp_path: Path, m
                  "SAME (multimodal state) (seed 0)\n"  # fmt: skip
     none = "- initialisation — no VLN pretraining (no `init_from`; text encoder: random (`model.text_init=null`)): " \
            "SAME w/o pretrain (seed 0)\n"  # fmt: skip
-    assert pretrained in md and none in md and "[spec:" not in md
+    assert pretrained in md and none in md and "the spec says" not in md
     rows = {r["id"]: r for r in json.loads((results / "smoke" / "moe_routing.json").read_text())["rows"]}
     assert rows["same"]["init"]["spec"] == "pretrained" and rows["same"]["init"]["runs"]["0"]["key"].endswith("ee00")
     assert rows["same_wo_pretrain"]["init"] == {"spec": "none", "runs": {"0": {"mode": "none", "text_init": None}}}
@@ -129,10 +129,10 @@ def test_a_run_that_did_not_start_where_its_spec_says_is_flagged(specs, write_ru
                                "key": "smoke-1", "pretrain": "python -m samenav.pretrain profile=smoke"}})
     table = collect_table(spec, tmp_path / "runs", "smoke", (0,))
     md = to_markdown(table)
-    assert "- initialisation — no VLN pretraining (no `init_from`): SAME (multimodal state) (seed 0) " \
-           "[spec: `init: pretrained`]\n" in md  # fmt: skip
-    assert "- initialisation — not recorded (the run's records predate it): Token-wise: token embedding (seed 0) " \
-           "[spec: `init: pretrained`]\n" in md  # fmt: skip
+    assert "- initialisation — no VLN pretraining (no `init_from`) (the spec says `init: pretrained`): " \
+           "SAME (multimodal state) (seed 0)\n" in md  # fmt: skip
+    assert "- initialisation — not recorded (the run's records predate it) (the spec says `init: pretrained`): " \
+           "Token-wise: token embedding (seed 0)\n" in md  # fmt: skip
     assert "- initialisation — the pretrained checkpoint `smoke-1` (`data/pretrained/smoke-1/policy.pt`, made by " \
            "`python -m samenav.pretrain profile=smoke`): Task-wise: text [CLS] (seed 0)\n" in md  # fmt: skip
     # the JSON keeps what was known, and a record without it stays "not recorded" when read back

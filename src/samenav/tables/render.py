@@ -17,14 +17,13 @@ import json
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+from samenav.metrics.names import metric_name
+from samenav.report.progress import format_duration
 from samenav.tables.claims import ClaimResult
 from samenav.tables.collect import Cell, RowResult, TableResult
-from samenav.tables.spec import HIGHER_IS_BETTER, LOWER_IS_BETTER, Column
+from samenav.tables.spec import Column
 from samenav.tables.stats import Verdict
 
-_ARROW = {**{m: "↑" for m in HIGHER_IS_BETTER}, **{m: "↓" for m in LOWER_IS_BETTER}}
-_NAMES = {"tl": "TL", "ne": "NE", "sr": "SR", "osr": "OSR", "spl": "SPL", "ndtw": "nDTW", "sdtw": "SDTW", "cls": "CLS",
-          "rgs": "RGS", "rgspl": "RGSPL", "gp": "GP", "det_sr": "Det-SR"}  # fmt: skip
 _STATUS = {"done": "done", "partial": "partial", "failed": "FAILED", "missing": "not run", "paper": "paper only"}
 _VERDICT = {True: "✓ holds", False: "✗ does not hold", None: "? undetermined"}
 _MARK = {"holds": "✓", "contradicted": "✗"}
@@ -32,10 +31,6 @@ _LATEX_ESCAPES = {"&": r"\&", "%": r"\%", "$": r"\$", "#": r"\#", "_": r"\_", "{
                   "~": r"\textasciitilde{}", "^": r"\^{}", "\\": r"\textbackslash{}", "±": r"$\pm$",
                   "λ": r"$\lambda$", "↑": r"$\uparrow$", "↓": r"$\downarrow$", "✓": r"\checkmark{}",
                   "✗": r"$\times$", "–": "--"}  # fmt: skip
-
-
-def metric_name(metric: str) -> str:
-    return _NAMES.get(metric, metric.upper()) + _ARROW.get(metric, "")
 
 
 def _decimals(table: TableResult, col_index: int) -> int:
@@ -46,17 +41,6 @@ def _decimals(table: TableResult, col_index: int) -> int:
         if (c := rr.cells[col_index]).paper is not None
     ]
     return max([1, *printed])
-
-
-def format_duration(seconds: float | None) -> str:
-    if seconds is None:
-        return "–"
-    s = round(seconds)
-    if s < 60:
-        return f"{seconds:.1f} s"
-    h, rem = divmod(s, 3600)
-    m, s = divmod(rem, 60)
-    return f"{h}h {m:02d}m" if h else f"{m}m {s:02d}s"
 
 
 def ours_text(cell: Cell, decimals: int) -> str:
@@ -167,22 +151,19 @@ def init_text(init: Mapping[str, Any] | None) -> str:
 
 
 def _inits(table: TableResult) -> list[str]:
-    """One note per start the finished runs recorded, naming the rows (and where a run did not start where its
-    spec says, the spec's ``init``)."""
-    groups: dict[str, list[str]] = {}
+    """One note per start the finished runs recorded, naming the rows; runs that did not start where their spec
+    says (or whose start is not known) are grouped apart with the spec's ``init``."""
+    groups: dict[tuple[str, str | None], list[str]] = {}
     for rr in table.rows:
-        by_text: dict[str, list[int]] = {}
-        off: set[str] = set()  # starts other than the spec's (or not known to be it)
+        by_start: dict[tuple[str, str | None], list[int]] = {}
         for r in rr.runs:
             if r.status == "done":
-                text = init_text(r.init)
-                by_text.setdefault(text, []).append(r.seed)
-                if r.init is None or r.init.get("mode") != rr.row.init:
-                    off.add(text)
-        for text, seeds in by_text.items():
-            asks = f" [spec: `init: {rr.row.init}`]" if text in off and rr.row.init else ""
-            groups.setdefault(text, []).append(f"{rr.row.label.strip()} (seed {', '.join(map(str, seeds))}){asks}")
-    return [f"initialisation — {text}: {'; '.join(rows)}" for text, rows in groups.items()]
+                off = r.init is None or r.init.get("mode") != rr.row.init
+                by_start.setdefault((init_text(r.init), rr.row.init if off else None), []).append(r.seed)
+        for start, seeds in by_start.items():
+            groups.setdefault(start, []).append(f"{rr.row.label.strip()} (seed {', '.join(map(str, seeds))})")
+    return [f"initialisation — {text}{f' (the spec says `init: {asks}`)' if asks else ''}: {'; '.join(rows)}"
+            for (text, asks), rows in groups.items()]  # fmt: skip
 
 
 def to_markdown(table: TableResult) -> str:

@@ -245,10 +245,35 @@ def pretrained_init(opts: Options) -> PretrainedInit:
 
     base, make = PRETRAIN_PROFILES[opts.profile]
     overrides = (*base, *opts.pretrain_overrides)
+    from samenav.cli import describe_override_error, is_config_error
+
     try:
         return PretrainedInit(pretrained_checkpoint(overrides).resolve(), overrides, make)
     except SamenavRunError as err:
         raise SystemExit(f"reproduce: pretrain_overrides={list(opts.pretrain_overrides)}: {err}") from None
+    except Exception as err:  # an override Hydra cannot apply: one line naming it
+        if not is_config_error(err):
+            raise
+        raise SystemExit(f"reproduce: pretrain_overrides={list(opts.pretrain_overrides)}: "
+                         f"{describe_override_error(err, overrides)}") from None
+
+
+def check_train_overrides(todo: Sequence[Job], opts: Options) -> None:
+    """The first job's training config composes (its overrides carry ``train_overrides``): a bad override stops the
+    sweep here with one line, instead of failing every job."""
+    if not todo or opts.hydra_launcher or opts.train_module != "samenav.train":
+        return
+    from samenav.cli import describe_override_error, is_config_error
+    from samenav.train.config import compose_config
+
+    overrides = [o for o in todo[0].overrides if not o.startswith("hydra.run.dir=")]
+    try:
+        compose_config("train", overrides)
+    except Exception as err:
+        if not is_config_error(err):
+            raise
+        raise SystemExit(f"reproduce: train_overrides={list(opts.train_overrides)}: "
+                         f"{describe_override_error(err, overrides)}") from None
 
 
 def ensure_init(init: PretrainedInit, log: Callable[[str], None] = print) -> None:
@@ -651,9 +676,11 @@ def reproduce(opts: Options, log: Callable[[str], None] = print, command: str | 
     except ValueError as e:
         raise SystemExit(f"reproduce: {e}") from e
     todo, done = plan(specs, opts)
+    check_train_overrides(todo, opts)
     summary = Summary(reused=len(done))
     log(f"reproduce: profile {opts.profile}, seeds {list(opts.seeds)}: {len(todo)} run(s) to do, {len(done)} reused")
-    _log_inits(todo, done, log)
+    if not opts.collect_only:
+        _log_inits(todo, done, log)
     if opts.dry_run:
         for job in todo:
             log(f"  {shlex.join(job.command)}")
