@@ -105,7 +105,7 @@ def _fmt(value: Any) -> str:
 # -- sections ----------------------------------------------------------------------------------------------------
 def summary_section(run_dir: Path, metrics: Mapping[str, Any] | None, config: Mapping[str, Any] | None,
                     metrics_problem: str | None) -> Section:  # fmt: skip
-    from samenav.tables.render import format_duration
+    from samenav.report.progress import format_duration
 
     sec = Section("summary", "Run")
     run = dict((metrics or {}).get("run") or {})
@@ -177,7 +177,7 @@ def metric_order(task: str) -> tuple[str, ...]:
 
 
 def metrics_section(metrics: Mapping[str, Any] | None, problem: str | None) -> Section:
-    from samenav.tables.render import metric_name
+    from samenav.metrics.names import metric_name
 
     sec = Section("metrics", "Final metrics per task and split")
     if metrics is None:
@@ -209,7 +209,7 @@ def metrics_section(metrics: Mapping[str, Any] | None, problem: str | None) -> S
 
 
 def routing_section(run_dir: Path, out: Path) -> Section:
-    from samenav.tables.figures import ROUTING_STATS_FILES, find_routing_stats, load_routing_stats, routing_figure
+    from samenav.report.routing import ROUTING_STATS_FILES, find_routing_stats, load_routing_stats, routing_figure
 
     sec = Section("routing", "Expert usage (MoE routing)")
     path = find_routing_stats(run_dir)

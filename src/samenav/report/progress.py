@@ -24,7 +24,18 @@ from typing import Any
 
 from lightning.pytorch.callbacks import Timer, TQDMProgressBar
 
-from samenav.tables.render import format_duration
+
+def format_duration(seconds: float | None) -> str:
+    """``12.3 s``, ``4m 05s``, ``2h 07m``; ``–`` for an unknown duration (the run report and the tables alike)."""
+    if seconds is None:
+        return "–"
+    s = round(seconds)
+    if s < 60:
+        return f"{seconds:.1f} s"
+    h, rem = divmod(s, 3600)
+    m, s = divmod(rem, 60)
+    return f"{h}h {m:02d}m" if h else f"{m}m {s:02d}s"
+
 
 PROGRESS_FILE = "progress.json"
 

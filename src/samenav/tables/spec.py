@@ -26,10 +26,9 @@ from typing import Any
 
 import yaml
 
-# Direction of each metric key of ``metrics.json`` (rates in percent, distances in metres).
-HIGHER_IS_BETTER = frozenset({"sr", "osr", "spl", "ndtw", "sdtw", "cls", "rgs", "rgspl", "gp", "det_sr"})
-LOWER_IS_BETTER = frozenset({"ne"})
-NEUTRAL = frozenset({"tl"})
+from samenav.metrics.names import HIGHER_IS_BETTER, LOWER_IS_BETTER, NEUTRAL
+
+# Direction of each metric key of ``metrics.json``: the metrics' own (samenav.metrics.names).
 METRICS = HIGHER_IS_BETTER | LOWER_IS_BETTER | NEUTRAL
 CLAIM_KINDS = ("best", "worst", "better")
 INIT_MODES = ("pretrained", "none")  # a run row starts from the profile's pretrained checkpoint, or from none
