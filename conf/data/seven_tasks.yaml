@@ -16,7 +16,7 @@ train_tasks:
   reverie: 1
   soon: 1
   objnav: 2
-val_tasks: [r2r, rxr_en, reverie, cvdn, soon, objnav, r2r_ce]   # r2r_ce only where the continuous env exists
+val_tasks: [r2r, rxr_en, reverie, cvdn, soon, objnav, r2r_ce, objnav_ce]   # *_ce only where the continuous env exists
 val_splits: [val_seen, val_unseen]
 batch_size: 16
 val_batch_size: 32

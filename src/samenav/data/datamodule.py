@@ -301,10 +301,12 @@ class NavDataModule(L.LightningDataModule):
         geometry the continuous environment rebuilds; on a real data root it is skipped with a warning."""
         from samenav.sim.continuous import continuous_available
 
-        skipped = [t for t in self.val_tasks if t in EVAL_ONLY_TASKS and not continuous_available(self.root)]
+        skipped = [t for t in self.val_tasks if t in EVAL_ONLY_TASKS and not continuous_available(
+                   self.root, [self.layout.annotations(t, s) for s in self.layout.task_splits(t)])]  # fmt: skip
         if skipped and not getattr(self, "_warned_eval_only", False):
-            log.warning("skipping %s: the continuous environment needs a generated world (world.json) in %s",
-                        ", ".join(skipped), self.root)  # fmt: skip
+            log.warning("skipping %s: the continuous environment needs a generated world (world.json) holding the "
+                        "task's files in %s (a world generated before the task existed: move it away to regenerate "
+                        "it)", ", ".join(skipped), self.root)  # fmt: skip
             self._warned_eval_only = True
         return [t for t in self.val_tasks if t not in skipped]
 

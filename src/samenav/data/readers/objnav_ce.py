@@ -12,8 +12,9 @@ Episode fields: ``instr_id`` = ``{scan}_{episode_id}`` (as the graph ObjectNav r
 ``extra`` the continuous geometry in Habitat coordinates: ``start_position``, ``start_rotation``,
 ``object_category``, ``objects`` (the goal instances: ``object_id``, ``position``) and ``view_points`` (a
 read-only (V, 3) array of every instance's view point positions, shared by the episodes of a category). With
-connectivity, ``start_vp`` and ``goal_vps`` are the viewpoints nearest to the start and to each instance (graph fields
-for reports and the data check; scoring uses the view points).
+connectivity, ``start_vp`` and ``goal_vps`` are the viewpoints nearest to the start and to each instance, and
+``path`` the graph's shortest path between them (graph fields for reports and the data check; scoring uses the
+view points).
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from samenav.data.episode import Episode
-from samenav.data.readers._base import DICT, FLOAT, ID, STR, Context, Record, load_json
+from samenav.data.readers._base import DICT, FLOAT, ID, STR, Context, Record, load_json, nearest_goal_path
 from samenav.data.readers.objnav import scan_of_scene
 from samenav.data.readers.r2r_ce import _floor_points, _snap, _vec, habitat_heading
 from samenav.sim.graph import NavGraph
@@ -109,15 +110,16 @@ def read_objnav_ce(path: Path, ctx: Context, connectivity: Path) -> list[Episode
                 conn = connectivity / f"{scan}_connectivity.json"
                 graph = ctx.graphs[scan] if ctx.graphs is not None else NavGraph.from_json(conn) if conn.is_file() \
                     else None  # fmt: skip
-                floors[scan] = None if graph is None else _floor_points(graph)
-            points = floors[scan]
+                floors[scan] = None if graph is None else (graph, _floor_points(graph))
             instr_id = f"{scan}_{episode_id}"
-            if points is None or not points[0]:
+            if floors[scan] is None or not floors[scan][1][0]:
                 episodes.append(Episode(task=ctx.task, instr_id=instr_id, scan=scan, start_vp="", **fields))
                 continue
+            graph, points = floors[scan]
             start_vp = _snap(points, start)
             goal_vps = list(dict.fromkeys(_snap(points, list(g["position"])) for g in goals))
-            episodes.append(ctx.episode(rec, instr_id=instr_id, scan=scan, path=[start_vp], start_vp=start_vp,
+            path = nearest_goal_path(graph, start_vp, goal_vps) or [start_vp]
+            episodes.append(ctx.episode(rec, instr_id=instr_id, scan=scan, path=path, start_vp=start_vp,
                                         goal_vps=goal_vps, path_key="start_position", goal_key="object_category",
                                         **fields))  # fmt: skip
     return episodes
