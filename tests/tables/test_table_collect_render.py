@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import replace
 from pathlib import Path
 
 from samenav.tables.claims import check_claim
@@ -138,14 +139,21 @@ def test_output_shapes(specs, write_run, tmp_path: Path) -> None:
 
 def test_pending_cells_say_not_yet_available(specs, write_run, tmp_path: Path) -> None:
     ce = {"val_unseen/r2r_ce/ne": 6.0, "val_unseen/r2r_ce/sr": 30.0, "val_unseen/r2r_ce/spl": 25.0}
-    write_run("main", "same", 0, {"val_unseen/r2r/sr": 50.0, **ce})
-    table = collect_table(specs["continuous"], tmp_path / "runs", "smoke", (0,))
-    same = next(r for r in table.rows if r.row.id == "same")
+    write_run("main", "same", 0, {"val_unseen/r2r/sr": 50.0, **ce})  # a run from before objnav_ce existed
+    real = collect_table(specs["continuous"], tmp_path / "runs", "smoke", (0,))
+    same = next(r for r in real.rows if r.row.id == "same")
     status = {c.key: c.status for c in same.cells}
     assert same.status == "done" and {status[k] for k in ce} == {"ok"}  # R2R-CE: run in the continuous env
-    assert {v for k, v in status.items() if "objnav_ce" in k} == {"pending"}  # continuous ObjectNav: not built
+    assert {v for k, v in status.items() if "objnav_ce" in k} == {"absent"}  # the run wrote no such key: n/a
+    # a column group whose capability does not exist yet says so instead
+    why = "continuous ObjectNav is not built"
+    spec = specs["continuous"]
+    spec = replace(spec, groups=tuple(replace(g, pending=why) if g.task == "objnav_ce" else g for g in spec.groups))
+    table = collect_table(spec, tmp_path / "runs", "smoke", (0,))
+    same = next(r for r in table.rows if r.row.id == "same")
+    assert {c.status for c in same.cells if "objnav_ce" in c.key} == {"pending"}
     md = to_markdown(table)
-    assert "*not yet available (43)*" in md and "continuous ObjectNav" in md
+    assert "*not yet available (43)*" in md and why in md
     assert all(c.holds is None for c in table.claims)  # never judged without numbers
     paper_only = next(r for r in table.rows if r.row.id == "navid")
     assert paper_only.status == "paper" and "– (5.47)" in md
