@@ -23,6 +23,7 @@ run_tags: ${samenav.run_tags:${oc.select:profile_name,null}}
 torch_threads: null
 matmul_precision: highest
 ckpt_path: null            # a .ckpt to resume from, or `last` (this run dir's checkpoints/last.ckpt)
+overwrite: false           # true: a fresh run may replace the finished run in its folder (docs/runs.md)
 init_from: null            # weights to start from (e.g. a converted DUET checkpoint)
 init_source: auto          # its format: auto (read from the file) | samenav | duet | scalevln | same
 cache: false               # true: the run folder is data/pretrained/<profile>-<config key>; a finished one is reused

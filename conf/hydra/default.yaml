@@ -4,11 +4,15 @@ run:
 sweep:
   dir: ${paths.log_dir}/${task_name}/multiruns/${now:%Y-%m-%d_%H-%M-%S}
   subdir: ${hydra.job.num}
+# .hydra/ (config.yaml, hydra.yaml, overrides.yaml) is written by samenav once the run may use its folder
+# (samenav.train.run.write_hydra_files), not by Hydra before the checks: a refused relaunch leaves the folder as it was
+output_subdir: null
 job:
   chdir: false
 job_logging:
   handlers:
-    file:
+    file:  # holds its records until the run claims the folder (samenav.train.lock.RunLogHandler)
+      class: samenav.train.lock.RunLogHandler
       filename: ${hydra.runtime.output_dir}/${task_name}.log
 help:  # `--help`: a usage line first, then Hydra's list of groups and the composed config
   app_name: python -m samenav.${task_name}

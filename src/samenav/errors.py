@@ -52,6 +52,14 @@ class CheckpointWriteError(SamenavRunError):
     exit_code = 1
 
 
+class RunTerminated(SamenavRunError):
+    """A data-parallel training stopped by SIGTERM: every rank agreed on the step and saved ``last.ckpt`` there
+    first (:class:`samenav.train.callbacks.LastCheckpoint`). An ordinary exception, so a spawned rank reports it
+    to the main process (a ``SystemExit`` there would end the rank silently and leave the main process waiting)."""
+
+    exit_code = EXIT_SIGTERM
+
+
 class DivergenceError(SamenavRunError):
     """Training diverged: a non-finite loss, gradient or action probability. Raised before the optimizer step that
     would spread it into the weights, so the last checkpoint on disk stays finite."""
@@ -103,5 +111,6 @@ __all__ = [
     "NonFiniteLossError",
     "NonFiniteProbabilityError",
     "RunFolderError",
+    "RunTerminated",
     "SamenavRunError",
 ]

@@ -61,6 +61,7 @@ def load_policy_from_checkpoint(cfg: DictConfig) -> tuple[torch.nn.Module, dict[
 def evaluate(cfg: DictConfig) -> dict[str, Any]:
     """Evaluate as configured; returns what ``metrics.json`` holds."""
     from samenav.train.evaluate import evaluate_policy
+    from samenav.train.lock import claim_run_logs
     from samenav.train.results import read_metrics, write_metrics
     from samenav.train.run import (
         METRICS_FILE,
@@ -69,6 +70,7 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
         check_writable,
         run_record,
         set_compute,
+        write_hydra_files,
     )
 
     started = time.time()
@@ -91,6 +93,8 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
         policy = policy.to(torch.device(device))
     run["policy"] = str(cfg.policy)
     check_writable(out, ("submissions",))  # before the evaluation, not after it
+    claim_run_logs()
+    write_hydra_files(out, cfg)
     timings: dict[str, float] = {}
     metrics = evaluate_policy(policy, dm, splits=list(cfg.splits), batch_size=int(cfg.batch_size), task_cfg=cfg.task,
                               out_dir=out, timings=timings, max_episodes=cfg.get("max_episodes"),

@@ -8,17 +8,8 @@ from pathlib import Path
 import pytest
 from omegaconf import DictConfig
 
-FAST = [
-    "profile=smoke",
-    "logger=csv",
-    "~callbacks.progress",
-    "trainer.enable_progress_bar=false",
-    "trainer.enable_model_summary=false",
-    "data.batch_size=2",
-    "data.val_batch_size=4",
-    "data.heldout_max_episodes=2",
-    "torch_threads=1",
-]
+# added to the shared smoke overrides (tests/conftest.py)
+FAST = ["~callbacks.progress", "trainer.enable_progress_bar=false", "data.heldout_max_episodes=2"]
 
 
 @pytest.fixture(scope="session")
@@ -30,9 +21,9 @@ def view_classes_file(tiny_world: Path, tmp_path_factory: pytest.TempPathFactory
 
 
 @pytest.fixture
-def fast_overrides(tiny_world: Path, view_classes_file: Path) -> list[str]:
+def fast_overrides(smoke_overrides: list[str], view_classes_file: Path) -> list[str]:
     """The command-line overrides of a fast pretraining run on the tiny world."""
-    return [*FAST, f"data.root={tiny_world}", f"data.mrc_targets={view_classes_file}"]
+    return [*smoke_overrides, *FAST, f"data.mrc_targets={view_classes_file}"]
 
 
 @pytest.fixture
@@ -57,12 +48,7 @@ def world_data(tiny_world: Path):
 
 
 @pytest.fixture(scope="module")
-def pretrained(tiny_world: Path, view_classes_file: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+def pretrained(smoke_run: Callable[..., Path], view_classes_file: Path) -> Path:
     """The folder of a finished two-step pretraining run (validated at step 2): policy.pt, checkpoints."""
-    from samenav.pretrain.config import compose_pretrain_config
-    from samenav.pretrain.run import pretrain
-
-    out = tmp_path_factory.mktemp("pretrained")
-    pretrain(compose_pretrain_config([*FAST, f"data.root={tiny_world}", f"data.mrc_targets={view_classes_file}",
-                                      "trainer.max_steps=2", "trainer.val_check_interval=2"], out))  # fmt: skip
-    return out
+    return smoke_run("pretrain", *FAST, f"data.mrc_targets={view_classes_file}", "trainer.max_steps=2",
+                     "trainer.val_check_interval=2")

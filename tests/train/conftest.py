@@ -1,7 +1,7 @@
 """Helpers for the training tests: compose ``conf/train.yaml`` / ``conf/eval.yaml`` as the CLI does, on the tiny world.
 
-``FAST`` keeps each run to a few seconds: the smoke profile, CSV logging, no progress bar, validation and the final
-evaluation on val_unseen only, a few episodes each.
+``FAST`` keeps each run to a few seconds: the shared smoke overrides (tests/conftest.py: smoke profile, CSV logging,
+small batches), plus no progress bar, validation and the final evaluation on val_unseen only, a few episodes each.
 """
 
 from __future__ import annotations
@@ -14,35 +14,29 @@ from omegaconf import DictConfig
 
 from samenav.train.config import compose_config
 
-FAST = [
-    "profile=smoke",
-    "logger=csv",
-    "~callbacks.progress",
+FAST = [  # added to the shared smoke overrides (tests/conftest.py)
+    "~callbacks.progress",  # and so no progress bar
     "trainer.enable_progress_bar=false",
-    "trainer.enable_model_summary=false",
     "data.val_splits=[val_unseen]",
     "data.val_max_episodes=2",
-    "data.val_batch_size=4",
-    "data.batch_size=2",
     "eval_splits=[val_unseen]",
     "eval_max_episodes=3",
-    "torch_threads=1",
     "report=false",  # the run report has its own tests (tests/report)
 ]
 
 
 @pytest.fixture(scope="session")
-def fast_overrides(tiny_world: Path) -> list[str]:
+def fast_overrides(smoke_overrides: list[str]) -> list[str]:
     """``FAST`` on the tiny world, as command-line overrides (for tests that run ``python -m samenav.train``)."""
-    return [*FAST, f"data.root={tiny_world}"]
+    return [*smoke_overrides, *FAST]
 
 
 @pytest.fixture
-def train_cfg(tiny_world: Path) -> Callable[..., DictConfig]:
+def train_cfg(fast_overrides: list[str]) -> Callable[..., DictConfig]:
     """``train_cfg(run_dir, *overrides)``: the training config of a fast run on the tiny world."""
 
     def make(run_dir: Path, *overrides: str) -> DictConfig:
-        return compose_config("train", [*FAST, f"data.root={tiny_world}", *overrides], run_dir)
+        return compose_config("train", [*fast_overrides, *overrides], run_dir)
 
     return make
 
@@ -60,11 +54,6 @@ def eval_cfg(tiny_world: Path) -> Callable[..., DictConfig]:
 
 
 @pytest.fixture(scope="module")
-def finished_run(tiny_world: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+def finished_run(smoke_run: Callable[..., Path]) -> Path:
     """The folder of a finished one-step run (tiny model): metrics.json, best.ckpt, last.ckpt, submissions."""
-    from samenav.train.run import train
-
-    out = tmp_path_factory.mktemp("finished")
-    train(compose_config("train", [*FAST, f"data.root={tiny_world}", "trainer.max_steps=1",
-                                   "trainer.val_check_interval=1"], out))  # fmt: skip
-    return out
+    return smoke_run("train", *FAST, "trainer.max_steps=1", "trainer.val_check_interval=1")

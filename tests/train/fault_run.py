@@ -8,7 +8,9 @@ MOMENT (the process sends itself SIGKILL unless it says SIGTERM; ``none``: no fa
 * ``checkpoint_write``: while ``last.ckpt`` of step STEP is being written (half of its bytes on disk);
 * ``best_write``: the same for ``best.ckpt``;
 * ``final_eval``: during the final evaluation, after its first split;
-* ``sigterm_step`` / ``sigterm_validation`` / ``sigterm_final_eval``: SIGTERM at those moments.
+* ``sigterm_step`` / ``sigterm_validation`` / ``sigterm_final_eval``: SIGTERM at those moments;
+* ``sigterm_main``: SIGTERM to the main process during training step STEP (rank 0's backward), as ``kill PID`` sends
+  it: under ``ddp_spawn`` that is the ranks' parent, which runs no rank itself.
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ from typing import Any
 import lightning as L
 
 MOMENTS = ("none", "train_step", "validation", "checkpoint_write", "best_write", "final_eval", "sigterm_step",
-           "sigterm_validation", "sigterm_final_eval")  # fmt: skip
+           "sigterm_validation", "sigterm_final_eval", "sigterm_main")  # fmt: skip
 
 
 def die(sig: int = signal.SIGKILL) -> None:
@@ -40,6 +42,12 @@ class Fault(L.Callback):
         self.sent = False
 
     def on_before_backward(self, trainer: L.Trainer, pl_module: Any, loss: Any) -> None:
+        if self.moment == "sigterm_main" and trainer.global_step + 1 == self.step and trainer.is_global_zero \
+                and not self.sent:
+            import multiprocessing
+
+            self.sent = True
+            os.kill(os.getppid() if multiprocessing.parent_process() is not None else os.getpid(), signal.SIGTERM)
         if self.moment in ("train_step", "sigterm_step") and trainer.global_step + 1 == self.step and not self.sent:
             self.sent = True
             die(signal.SIGTERM if self.moment == "sigterm_step" else signal.SIGKILL)

@@ -46,12 +46,22 @@ def logged_steps(run_dir: Path) -> list[int]:
         return [int(r["step"]) for r in csv.DictReader(f) if r.get("train/loss")]
 
 
+def folder_bytes(run: Path) -> dict[str, bytes]:
+    """Every file under ``run`` (dot files and ``.hydra/`` included) and its bytes."""
+    return {str(p.relative_to(run)): p.read_bytes() for p in sorted(run.rglob("*")) if p.is_file()}
+
+
 @pytest.fixture(scope="module")
-def reference(fast_overrides: list[str], tmp_path_factory: pytest.TempPathFactory) -> dict:
+def reference_run(fast_overrides: list[str], tmp_path_factory: pytest.TempPathFactory) -> Path:
     run = tmp_path_factory.mktemp("faults") / "reference"
     proc = launch(run, fast_overrides)
     assert proc.returncode == 0, proc.stderr[-3000:]
-    metrics = read_metrics(run / "metrics.json")
+    return run
+
+
+@pytest.fixture(scope="module")
+def reference(reference_run: Path) -> dict:
+    metrics = read_metrics(reference_run / "metrics.json")
     assert metrics["run"]["status"] == "done" and metrics["run"]["global_step"] == 8
     return metrics
 
@@ -97,3 +107,30 @@ def test_a_killed_run_resumes_to_the_uninterrupted_metrics(reference, fast_overr
     assert not list(run.rglob(".*.tmp"))  # the killed write's temporary file is gone
     after = logged_steps(run)
     assert after[: len(before)] == before and set(after) >= set(range(8))  # the log grew, nothing was deleted
+
+
+@pytest.mark.parametrize("held", [False, True], ids=["finished", "locked"])
+def test_a_refused_relaunch_leaves_every_file_of_the_folder_as_it_was(reference_run, fast_overrides, held):
+    import yaml
+
+    from samenav.train.lock import RunLock
+
+    # .hydra/ is written by the run once it may use its folder, with what Hydra would have written there
+    assert yaml.safe_load((reference_run / ".hydra" / "overrides.yaml").read_text()) == [*fast_overrides, *SCHEDULE]
+    assert (reference_run / ".hydra" / "config.yaml").is_file() and (reference_run / ".hydra" / "hydra.yaml").is_file()
+    assert "metrics written to" in (reference_run / "train.log").read_text()
+    lock = RunLock(reference_run) if held else None
+    if lock is not None:
+        lock.acquire().record_pid()
+    try:
+        before = folder_bytes(reference_run)
+        proc = launch(reference_run, fast_overrides)  # the same command again
+        after = folder_bytes(reference_run)
+    finally:
+        if lock is not None:
+            lock.release()
+    assert proc.returncode == 2, proc.stderr[-3000:]
+    why = f"is in use by another run (pid {os.getpid()})" if held else "holds a finished run"
+    assert f"error: run folder {reference_run} {why}" in proc.stderr and "Traceback" not in proc.stderr
+    assert after.keys() == before.keys()
+    assert [name for name in before if after[name] != before[name]] == []  # .hydra/*, train.log, .lock included

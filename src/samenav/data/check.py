@@ -198,25 +198,16 @@ USAGE = "usage: python -m samenav.data.check ROOT [layout=NAME] [tasks=a,b] [spl
 
 def parse(argv: Sequence[str]) -> tuple[DataLayout, list[str] | None, list[str] | None]:
     """``ROOT`` then ``key=value`` arguments; unknown keys are errors naming the valid ones."""
-    if not argv or "=" in argv[0] or argv[0].startswith("-"):
-        raise ValueError(USAGE)
-    root = Path(argv[0]).expanduser()
-    name, tasks, splits, overrides = "samenav", None, None, {}
-    for arg in argv[1:]:
-        key, sep, value = arg.lstrip("+").partition("=")
-        if not sep:
-            raise ValueError(f"expected KEY=VALUE, got {arg!r}")
-        if key == "layout":
-            name = value
-        elif key == "tasks":
-            tasks = _split_list(value)
-        elif key == "splits":
-            splits = _split_list(value)
-        elif key.startswith(("layout.", "data.layout.")):
-            overrides[key.rpartition("layout.")[2]] = value
-        else:
-            raise ValueError(f"unknown option {key!r}; valid: layout ({', '.join(available_layouts())}), tasks, "
-                             "splits, layout.KEY")  # fmt: skip
+    from samenav.cli import parse_key_values
+
+    valid = f"layout ({', '.join(available_layouts())}), tasks, splits, layout.KEY"
+    given, opts = parse_key_values([*argv[:1], *(a.lstrip("+") for a in argv[1:])], USAGE,
+                                   ("layout", "tasks", "splits", "layout.", "data.layout."), valid)  # fmt: skip
+    root = Path(given).expanduser()
+    name = opts.pop("layout", "samenav")
+    tasks = _split_list(opts.pop("tasks")) if "tasks" in opts else None
+    splits = _split_list(opts.pop("splits")) if "splits" in opts else None
+    overrides = {key.rpartition("layout.")[2]: value for key, value in opts.items()}
     if not root.is_dir():
         raise ValueError(f"data root {root} does not exist")
     return DataLayout.preset(name, root, **overrides), tasks, splits

@@ -7,7 +7,9 @@ a copy of the dense projection, routers fresh). With ``cache: true`` (the ``quic
 ``<paths.data_dir>/pretrained/<profile>-<key>``, ``key`` a hash of everything that decides the weights, and a run
 whose ``policy.pt`` is already there returns it without training: every table row that starts from the
 pretrained initialisation reuses one checkpoint (as the embedded world is generated once per preset and seed).
-User errors (``SamenavRunError``) are raised before anything is written.
+User errors (``SamenavRunError``) are raised before anything is written. The run folder lives as a training's
+does (:func:`samenav.train.run.run_in_folder`: lock, refusals, ``metrics.json``'s run record with provenance and
+status, atomic checkpoints); ``pretrain.json`` is the summary of a finished run.
 """
 
 from __future__ import annotations
@@ -23,17 +25,28 @@ from typing import Any
 import lightning as L
 from omegaconf import DictConfig, OmegaConf, open_dict
 
-from samenav.train.checkpoints import check_compatible, load_checkpoint_file, policy_state, resolve_ckpt_path
+from samenav.train.callbacks import check_checkpoint_order
+from samenav.train.checkpoints import (
+    CKPT_DIR,
+    LAST,
+    check_compatible,
+    load_checkpoint_file,
+    policy_state,
+    resolve_ckpt_path,
+)
 from samenav.train.errors import ConfigError
-from samenav.train.results import atomic_write_json
+from samenav.train.results import atomic_write_json, write_metrics
 from samenav.train.run import (
+    METRICS_FILE,
     _best_checkpoint,
     _final_step,
     _instantiate_all,
+    _plugins,
     check_features,
     instantiate_checked,
-    resolved_config,
     run_command,
+    run_dir_given,
+    run_in_folder,
     set_compute,
 )
 
@@ -169,14 +182,22 @@ def pretrain(cfg: DictConfig) -> dict[str, Any]:
             raise ConfigError("proxy.mrc_obj_mask_rate needs per-object class targets: the generated world's own "
                               "(data.root a generated world, data.mrc_targets unset); drop it for views only")
     module = build_pretrain_module(cfg, mrc_classes)
-    ckpt = resolve_ckpt_path(cfg.get("ckpt_path"), out)
+    ckpt_path = cfg.get("ckpt_path")
+    if bool(cfg.get("cache")) and ckpt_path is None and (out / CKPT_DIR / f"{LAST}.ckpt").is_file():
+        ckpt_path = LAST  # a cached run killed before resumes (exactly) instead of stopping at its unfinished folder
+    ckpt = resolve_ckpt_path(ckpt_path, out, bool(cfg.get("cache")) or run_dir_given(cfg))
     if ckpt is not None:
         saved = load_checkpoint_file(ckpt)
         check_compatible(saved["state_dict"], module.state_dict(), ckpt, saved_hparams=saved.get("hyper_parameters"),
                          current_hparams=dict(module.hparams))  # fmt: skip
     callbacks = _instantiate_all(cfg.get("callbacks"), "callbacks")
+    try:
+        check_checkpoint_order(callbacks)
+    except ValueError as err:
+        raise ConfigError(str(err)) from None
     loggers = _instantiate_all(cfg.get("logger"), "logger")
-    trainer: L.Trainer = instantiate_checked(cfg.trainer, "trainer", callbacks=callbacks, logger=loggers or False)
+    trainer: L.Trainer = instantiate_checked(cfg.trainer, "trainer", callbacks=callbacks, logger=loggers or False,
+                                             plugins=_plugins(cfg))  # fmt: skip
     try:
         from samenav.train.schedule import check_optimization
 
@@ -190,23 +211,19 @@ def pretrain(cfg: DictConfig) -> dict[str, Any]:
                            "heldout": {t: len(e) for _, t, e in dm.val_sets}}  # fmt: skip
     if ckpt is not None:
         run["resumed_from"] = str(ckpt)
-    if trainer.is_global_zero:
-        out.mkdir(parents=True, exist_ok=True)
-        atomic_write_json(out / "config.json", resolved_config(cfg))
-        atomic_write_json(out / SUMMARY_FILE, {**run, "status": "running"})
-    t0 = time.perf_counter()
-    try:
-        trainer.fit(module, datamodule=dm, ckpt_path=str(ckpt) if ckpt else None)
-        if trainer.interrupted:
-            raise KeyboardInterrupt
-    except BaseException as err:
-        if trainer.is_global_zero:
-            status = "interrupted" if isinstance(err, KeyboardInterrupt | SystemExit) else f"failed: {err}"
-            atomic_write_json(out / SUMMARY_FILE, {**run, "status": status, "global_step": trainer.global_step})
-        raise
-    train_time = time.perf_counter() - t0
+    record = dict(run)  # metrics.json's run record: the summary's fields, then provenance and status (train's format)
+    return run_in_folder(cfg, trainer, module, dm, ckpt, record, started,
+                         lambda train_time: _after_fit(cfg, trainer, module, ckpt, run, record, started, train_time),
+                         products=(POLICY_FILE, SUMMARY_FILE))  # fmt: skip
+
+
+def _after_fit(cfg: DictConfig, trainer: L.Trainer, module: Any, ckpt: Path | None, run: dict[str, Any],
+               record: dict[str, Any], started: float, train_time: float) -> dict[str, Any]:  # fmt: skip
+    """Pretraining's ``finish``: ``policy.pt`` of the best held-out checkpoint, ``pretrain.json`` (the summary a
+    cached run is found by) and ``metrics.json`` done (the held-out numbers beside the run record)."""
     if not trainer.is_global_zero:
         return {}
+    out = Path(cfg.paths.output_dir)
     best = _best_checkpoint(trainer)
     if best is not None:
         module.policy.load_state_dict(policy_state(load_checkpoint_file(best)["state_dict"]))
@@ -221,6 +238,7 @@ def pretrain(cfg: DictConfig) -> dict[str, Any]:
                 "policy": str(out / POLICY_FILE), "policy_from": str(best) if best is not None else "final weights",
                 "heldout_metrics": metrics, "wall_time_s": time.time() - started})  # fmt: skip
     atomic_write_json(out / SUMMARY_FILE, run)
+    write_metrics(out / METRICS_FILE, metrics, {**record, **{k: v for k, v in run.items() if k != "heldout_metrics"}})
     log.info("pretrained policy written to %s", out / POLICY_FILE)
     return run
 

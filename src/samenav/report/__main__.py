@@ -24,16 +24,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     if any(a in ("-h", "--help") for a in args):
         print(f"{USAGE}\n\n{__doc__.strip()}")
         return 0
-    if not args or "=" in args[0]:
-        print(USAGE, file=sys.stderr)
+    from samenav.cli import parse_key_values
+
+    try:
+        run_dir, opts = parse_key_values(args, USAGE, OPTIONS)
+    except ValueError as err:
+        print(err if str(err) == USAGE else f"error: {err}", file=sys.stderr)
         return 2
-    opts: dict[str, str] = {}
-    for arg in args[1:]:
-        key, sep, value = arg.partition("=")
-        if not sep or key not in OPTIONS:
-            print(f"error: unknown option {arg!r}; valid options: {', '.join(OPTIONS)} (as key=value)", file=sys.stderr)
-            return 2
-        opts[key] = value
     try:
         episodes = int(opts.get("episodes", "2"))
         if episodes < 0:
@@ -44,7 +41,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     from samenav.report.page import build_report
 
     try:
-        index = build_report(Path(args[0]), data=opts.get("data"), out_dir=opts.get("out"), episodes_per_task=episodes)
+        index = build_report(Path(run_dir), data=opts.get("data"), out_dir=opts.get("out"), episodes_per_task=episodes)
     except FileNotFoundError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2

@@ -14,6 +14,8 @@ from __future__ import annotations
 import csv
 import io
 import os
+import signal
+import threading
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import IO, Any
@@ -48,6 +50,14 @@ class LastCheckpoint(Checkpoint):
     * on SIGTERM between steps (where Lightning stops a terminated run; one inside a validation leaves the
       previous checkpoint, since the validation must run again) and when training ends.
 
+    Data parallel (more than one rank), Lightning's SIGTERM handling does not hold: its handler runs a collective
+    inside the signal handler (out of step with the other ranks' collectives), a spawned rank's
+    ``SIGTERMException`` is a ``SystemExit`` that ends it silently (the main process then waits for a result that
+    never comes), and spawned ranks never call ``on_exception``. So with several ranks this callback takes SIGTERM
+    over: the handler only notes it (and passes it on to the ranks this process launched), the ranks agree after
+    every step and validation (a max all-reduce of the flag), and once one has it they all save ``last.ckpt`` at the
+    same point -- after the step, or after its validation when one follows -- and raise ``RunTerminated``.
+
     Lightning resumes a checkpoint written at the end of a step as "this step and its validation are done": a kill
     during that validation would resume without it (another best checkpoint, other final metrics). So a step
     that validates is saved once, after its validation. Lightning's ``ModelCheckpoint(save_last=True,
@@ -65,6 +75,9 @@ class LastCheckpoint(Checkpoint):
         self.every_n_train_steps = int(every_n_train_steps)
         self.path = self.dirpath / f"{filename}.ckpt"
         self.saved_step = -1  # global step of the newest last.ckpt (restored with it: no second save on resume)
+        self.sigterm = False  # data parallel: this rank got SIGTERM (the ranks agree on it after each step)
+        self._stop_after_validation = False
+        self._trainer: L.Trainer | None = None
 
     def state_dict(self) -> dict[str, Any]:
         return {"saved_step": self.saved_step}
@@ -85,15 +98,52 @@ class LastCheckpoint(Checkpoint):
         self.saved_step = trainer.global_step  # before the save: the checkpoint holds this callback's state
         trainer.save_checkpoint(self.path)
 
+    # -- SIGTERM with several ranks (see the class docstring) ------------------------------------------------------
+    def on_train_start(self, trainer: L.Trainer, pl_module: Any) -> None:
+        if trainer.world_size > 1 and self._fitting(trainer) and threading.current_thread() is threading.main_thread():
+            self._trainer, self.sigterm, self._stop_after_validation = trainer, False, False
+            signal.signal(signal.SIGTERM, self._note_sigterm)  # Lightning puts its own back at teardown
+
+    def _note_sigterm(self, signum: int, frame: Any) -> None:
+        if not self.sigterm:
+            self.sigterm = True
+            launcher = self._trainer.strategy.launcher if self._trainer is not None else None
+            if launcher is not None:  # ranks this process started (a subprocess launcher's rank 0); else a no-op
+                launcher.kill(signum)
+
+    def _all_stop(self, trainer: L.Trainer) -> bool:
+        """Whether any rank got SIGTERM: a collective, so every rank calls it at the same points."""
+        import torch
+        import torch.distributed as dist
+
+        if self._trainer is None or not (dist.is_available() and dist.is_initialized()):
+            return False
+        flag = torch.tensor([1.0 if self.sigterm else 0.0], device=trainer.strategy.root_device)
+        dist.all_reduce(flag, op=dist.ReduceOp.MAX)
+        return bool(flag.item())
+
+    def _terminate(self, trainer: L.Trainer) -> None:
+        from samenav.train.errors import RunTerminated
+
+        self.save(trainer)
+        raise RunTerminated(f"terminated (SIGTERM) at global step {trainer.global_step}, last.ckpt saved there")
+
     def on_train_batch_end(self, trainer: L.Trainer, pl_module: Any, outputs: Any, batch: Any,
                            batch_idx: int) -> None:  # fmt: skip
-        if self._fitting(trainer) and trainer.global_step % self.every_n_train_steps == 0 \
-                and not validates_after_this_batch(trainer):
+        if not self._fitting(trainer):
+            return
+        if self._all_stop(trainer):
+            if not validates_after_this_batch(trainer):
+                self._terminate(trainer)
+            self._stop_after_validation = True  # a checkpoint before the validation would resume without it
+        elif trainer.global_step % self.every_n_train_steps == 0 and not validates_after_this_batch(trainer):
             self.save(trainer)
 
     def on_validation_end(self, trainer: L.Trainer, pl_module: Any) -> None:
         if self._fitting(trainer):
             self.save(trainer)
+            if self._stop_after_validation or self._all_stop(trainer):
+                self._terminate(trainer)
 
     def on_train_end(self, trainer: L.Trainer, pl_module: Any) -> None:
         if self._fitting(trainer):

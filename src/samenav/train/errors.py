@@ -15,6 +15,7 @@ from samenav.errors import (
     NonFiniteLossError,
     NonFiniteProbabilityError,
     RunFolderError,
+    RunTerminated,
     SamenavRunError,
 )
 
@@ -32,5 +33,6 @@ __all__ = [
     "NonFiniteLossError",
     "NonFiniteProbabilityError",
     "RunFolderError",
+    "RunTerminated",
     "SamenavRunError",
 ]

@@ -12,17 +12,21 @@ from __future__ import annotations
 
 import logging
 import shutil
+import signal
 import sys
+import threading
 import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
 import lightning as L
 import torch
 from hydra.utils import instantiate
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig, OmegaConf, open_dict
 
+from samenav.atomic import write_atomically
 from samenav.data.datamodule import NavDataModule
 from samenav.report import write_run_report
 from samenav.train.callbacks import check_checkpoint_order
@@ -36,7 +40,7 @@ from samenav.train.checkpoints import (
     resolve_ckpt_path,
 )
 from samenav.train.compute import configure as configure_compute
-from samenav.train.errors import EXIT_SIGTERM, ConfigError, RunFolderError, SamenavRunError
+from samenav.train.errors import EXIT_SIGTERM, ConfigError, RunFolderError, RunTerminated, SamenavRunError
 from samenav.train.evaluate import evaluate_policy
 from samenav.train.lock import RunLock, claim_run_logs, drop_run_logs
 from samenav.train.module import NavLightningModule
@@ -46,6 +50,7 @@ from samenav.train.schedule import check_optimization
 log = logging.getLogger(__name__)
 
 METRICS_FILE = "metrics.json"
+HYDRA_DIR = ".hydra"  # what Hydra names it (hydra.output_subdir)
 
 
 # -- building blocks (shared with samenav.eval) ------------------------------------------------------------------
@@ -252,11 +257,35 @@ def check_relaunch(out: Path, resuming: bool, overwrite: bool) -> None:
                              "resume it with ckpt_path=last, or pass overwrite=true to start over")
 
 
-def clear_previous(out: Path) -> None:
-    """``overwrite=true``: remove the previous run's checkpoints, CSV log and results before the new run writes."""
+def clear_previous(out: Path, products: Sequence[str] = ()) -> None:
+    """``overwrite=true``: remove the previous run's checkpoints, CSV log and results (and ``products``, the files
+    only this kind of run writes, e.g. pretraining's ``policy.pt``) before the new run writes."""
     for name in (CKPT_DIR, "csv"):
         shutil.rmtree(out / name, ignore_errors=True)
-    (out / METRICS_FILE).unlink(missing_ok=True)
+    for name in (METRICS_FILE, *products):
+        (out / name).unlink(missing_ok=True)
+
+
+def write_hydra_files(out: Path, cfg: DictConfig) -> None:
+    """``.hydra/config.yaml``, ``hydra.yaml`` and ``overrides.yaml``, as Hydra writes them into a run folder: here,
+    once the run may use the folder (``conf/hydra/default.yaml`` stops Hydra writing them before samenav's checks,
+    into a folder that may then be refused). In-process runs (``compose_config``) get them too."""
+    import copy
+
+    from hydra.core.hydra_config import HydraConfig
+
+    try:
+        hydra_cfg = HydraConfig.get()
+    except ValueError:  # no Hydra config at all (a hand-made DictConfig): nothing to record
+        return
+    task_cfg = copy.deepcopy(cfg)
+    with open_dict(task_cfg):
+        task_cfg.pop("hydra", None)
+    files = {"config.yaml": task_cfg, "hydra.yaml": OmegaConf.create({"hydra": hydra_cfg}),
+             "overrides.yaml": hydra_cfg.overrides.task}  # fmt: skip
+    for name, node in files.items():
+        text = OmegaConf.to_yaml(node)
+        write_atomically(out / HYDRA_DIR / name, lambda f, text=text: f.write(text.encode()))
 
 
 def eval_device(cfg: DictConfig) -> torch.device:
@@ -299,16 +328,8 @@ def train(cfg: DictConfig) -> dict[str, Any]:
     except ValueError as err:
         raise ConfigError(str(err)) from None
 
-    lock = RunLock(out) if trainer.is_global_zero else None
-    if lock is not None:  # the folder: ours alone, writable, not a finished run -- then the first write
-        lock.acquire()
-    try:
-        if lock is not None:
-            check_writable(out)
-        return _train_locked(cfg, trainer, module, dm, ckpt, run, started)
-    finally:
-        if lock is not None:
-            lock.release()
+    return run_in_folder(cfg, trainer, module, dm, ckpt, run, started,
+                         lambda train_time: _after_fit(cfg, trainer, module, dm, ckpt, run, started, train_time))
 
 
 def _plugins(cfg: DictConfig) -> list[Any]:
@@ -320,35 +341,110 @@ def _plugins(cfg: DictConfig) -> list[Any]:
     return extra if any(isinstance(p, CheckpointIO) for p in extra) else [*extra, AtomicCheckpointIO()]
 
 
-def _train_locked(cfg: DictConfig, trainer: L.Trainer, module: NavLightningModule, dm: NavDataModule,
-                  ckpt: Path | None, run: dict[str, Any], started: float) -> dict[str, Any]:  # fmt: skip
+# -- the run's life in its folder (training and pretraining) -----------------------------------------------------
+def run_in_folder(cfg: DictConfig, trainer: L.Trainer, module: L.LightningModule, datamodule: L.LightningDataModule,
+                  ckpt: Path | None, run: dict[str, Any], started: float, finish: Callable[[float], dict[str, Any]],
+                  products: Sequence[str] = ()) -> dict[str, Any]:  # fmt: skip
+    """Fit ``module`` in the run folder ``cfg.paths.output_dir``, holding the folder from its checks to the end.
+
+    The one life cycle of ``samenav.train`` and ``samenav.pretrain`` (docs/runs.md): the folder's lock (a second
+    run is refused with the holder's pid), then the refusals (a finished run, or an unfinished one with
+    ``last.ckpt``, unless resuming or ``overwrite=true``, which first removes the old results and ``products``) and
+    the writability probe, all before the first byte is written; then the run's log, ``.hydra/``, ``config.json``
+    and the ``run`` record of ``metrics.json`` with its provenance (status ``running``); a fit that fails records
+    ``failed`` (with the error) or ``interrupted`` there, keeping an earlier attempt's numbers. ``finish(train
+    time)`` does the rest (evaluation, ``policy.pt``) while the folder is still held, and returns the result.
+    On DDP ranks other than 0 only the fit (and ``finish``) run."""
     out = Path(cfg.paths.output_dir)
-    metrics_path = out / METRICS_FILE
-    if trainer.is_global_zero:
-        check_relaunch(out, resuming=ckpt is not None, overwrite=bool(cfg.get("overwrite", False)))
-        if ckpt is None and cfg.get("overwrite", False):
-            clear_previous(out)
-        remove_orphans(out, out / CKPT_DIR)
-        atomic_write_json(out / "config.json", resolved_config(cfg))
-        # code version, config + hash, seed, budget kind, machine (samenav.train.results.provenance)
-        run.update(provenance(resolved_config(cfg), int(cfg.seed), OmegaConf.select(cfg, "trainer.max_time")))
-        write_running(metrics_path, run)
-    start_step = 0
+    lock = RunLock(out) if trainer.is_global_zero else None
+    if lock is not None:
+        lock.acquire()
+    try:
+        if lock is not None:
+            _claim(cfg, out, lock, ckpt, run, products)
+        train_time = fit_recorded(trainer, module, datamodule, ckpt, run, out / METRICS_FILE, started)
+        return finish(train_time)
+    finally:
+        if lock is not None:
+            lock.release()
+
+
+def _claim(cfg: DictConfig, out: Path, lock: RunLock, ckpt: Path | None, run: dict[str, Any],
+           products: Sequence[str]) -> None:  # fmt: skip
+    """The folder checks, then the run's first writes (see :func:`run_in_folder`)."""
+    overwrite = bool(cfg.get("overwrite", False))
+    check_relaunch(out, resuming=ckpt is not None, overwrite=overwrite)
+    check_writable(out)
+    if ckpt is None and overwrite:
+        clear_previous(out, products)
+    remove_orphans(out, out / CKPT_DIR)
+    lock.record_pid()
+    claim_run_logs()
+    write_hydra_files(out, cfg)
+    atomic_write_json(out / "config.json", resolved_config(cfg))
+    # code version, config + hash, seed, budget kind, machine (samenav.train.results.provenance)
+    run.update(provenance(resolved_config(cfg), int(cfg.seed), OmegaConf.select(cfg, "trainer.max_time")))
+    write_running(out / METRICS_FILE, run)
+
+
+def fit_recorded(trainer: L.Trainer, module: L.LightningModule, datamodule: L.LightningDataModule,
+                 ckpt: Path | None, run: Mapping[str, Any], metrics_path: Path, started: float) -> float:  # fmt: skip
+    """``trainer.fit`` (resuming ``ckpt``); a failure is recorded in ``metrics_path`` and raised again, SIGTERM
+    as ``interrupted``. Returns the training time in seconds."""
     t0 = time.perf_counter()
     try:
-        trainer.fit(module, datamodule=dm, ckpt_path=str(ckpt) if ckpt else None)
+        with _ranks_get_sigterm(trainer) as sigterm:
+            try:
+                trainer.fit(module, datamodule=datamodule, ckpt_path=str(ckpt) if ckpt else None)
+            except Exception as err:  # a spawned rank's RunTerminated reaches this process as torch's report of it
+                if sigterm or RunTerminated.__name__ in str(err):
+                    raise RunTerminated(f"terminated (SIGTERM): {str(err).strip().splitlines()[-1]}") from None
+                raise
         if trainer.interrupted:
             raise KeyboardInterrupt
     except BaseException as err:
         if trainer.is_global_zero:
-            info = {**run, "wall_time_s": time.time() - started, "global_step": trainer.global_step}
-            if isinstance(err, KeyboardInterrupt | SystemExit):  # SIGTERM arrives as Lightning's SIGTERMException
-                mark_failed(metrics_path, info, "interrupted")
+            step = trainer.global_step or _final_step(trainer, metrics_path.parent)
+            info = {**run, "wall_time_s": time.time() - started, "global_step": step}
+            if isinstance(err, KeyboardInterrupt | SystemExit | RunTerminated):  # SIGTERM: Lightning's SIGTERMException
+                mark_failed(metrics_path, info, "interrupted")                  # (one process) or RunTerminated
                 _set_status(metrics_path, "interrupted")
             else:
                 mark_failed(metrics_path, info, f"{type(err).__name__}: {err}")
         raise
-    train_time = time.perf_counter() - t0
+    return time.perf_counter() - t0
+
+
+@contextmanager
+def _ranks_get_sigterm(trainer: L.Trainer) -> Iterator[list[int]]:
+    """In the main process of ``ddp_spawn`` (which runs no rank, so Lightning handles no signal there): SIGTERM is
+    passed on to the ranks, which stop together at a resumable point (``LastCheckpoint``), instead of ending this
+    process at once and the ranks with it (torch kills spawned ranks whose parent dies) before they save."""
+    from lightning.pytorch.strategies.launchers import _MultiProcessingLauncher
+
+    launcher = trainer.strategy.launcher
+    received: list[int] = []
+    if not isinstance(launcher, _MultiProcessingLauncher) or threading.current_thread() is not threading.main_thread():
+        yield received
+        return
+
+    def forward(signum: int, frame: Any) -> None:
+        received.append(signum)
+        launcher.kill(signum)
+
+    previous = signal.signal(signal.SIGTERM, forward)
+    try:
+        yield received
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _after_fit(cfg: DictConfig, trainer: L.Trainer, module: NavLightningModule, dm: NavDataModule, ckpt: Path | None,
+               run: dict[str, Any], started: float, train_time: float) -> dict[str, Any]:  # fmt: skip
+    """Training's ``finish``: the final evaluation of the best checkpoint, ``metrics.json`` done, the report."""
+    out = Path(cfg.paths.output_dir)
+    metrics_path = out / METRICS_FILE
+    start_step = 0
     if not trainer.is_global_zero:
         return {}
     if ckpt is not None:
@@ -414,16 +510,23 @@ def run_command(body: Callable[[DictConfig], Any], cfg: DictConfig) -> int:
 
     try:
         body(cfg)
+    except RunTerminated:  # data parallel: every rank saved last.ckpt at the step they agreed on
+        return _terminated(cfg)
     except SamenavRunError as err:
+        drop_run_logs()  # stopped before claiming its folder: a refused run leaves that folder's log as it was
         log.error("%s", err)
         print(f"error: {err}", file=sys.stderr)
         return err.exit_code
     except SIGTERMException:  # a SystemExit without a code, which would exit 0
-        msg = f"terminated (SIGTERM); resume with ckpt_path=last hydra.run.dir={cfg.paths.output_dir}"
-        log.error("%s", msg)
-        print(f"error: {msg}", file=sys.stderr)
-        return EXIT_SIGTERM
+        return _terminated(cfg)
     return 0
+
+
+def _terminated(cfg: DictConfig) -> int:
+    msg = f"terminated (SIGTERM); resume with ckpt_path=last hydra.run.dir={cfg.paths.output_dir}"
+    log.error("%s", msg)
+    print(f"error: {msg}", file=sys.stderr)
+    return EXIT_SIGTERM
 
 
 def main(cfg: DictConfig) -> int:
@@ -431,5 +534,5 @@ def main(cfg: DictConfig) -> int:
     return run_command(train, cfg)
 
 
-__all__ = ["METRICS_FILE", "build_datamodule", "build_module", "check_features", "main", "run_command", "run_record",
-           "train"]
+__all__ = ["HYDRA_DIR", "METRICS_FILE", "build_datamodule", "build_module", "check_features", "fit_recorded", "main",
+           "run_command", "run_in_folder", "run_record", "train", "write_hydra_files"]

@@ -265,15 +265,11 @@ def draw(graph: NavGraph, house: House | None, episode: Episode | None, out: Pat
 
 
 def parse(argv: Sequence[str]) -> tuple[Path, dict[str, str]]:
-    if not argv or "=" in argv[0]:
-        raise ValueError(USAGE)
-    opts = {}
-    for arg in argv[1:]:
-        key, sep, value = arg.partition("=")
-        if not sep or key not in OPTIONS:
-            raise ValueError(f"unknown option {arg!r}; valid options: {', '.join(OPTIONS)} (as key=value)")
-        opts[key] = value
-    return Path(argv[0]), opts
+    """``ROOT key=value ...`` (:func:`samenav.cli.parse_key_values`): the data root and the options."""
+    from samenav.cli import parse_key_values
+
+    root, opts = parse_key_values(argv, USAGE, OPTIONS)
+    return Path(root), opts
 
 
 def plot(root: Path, scan: str | None = None, instr_id: str | None = None, task: str | None = None,
