@@ -111,12 +111,27 @@ def run_worker(src: Path, world: Path, iterations: int, threads: int, profile: i
 
 
 def export_base(commit: str, dest: Path) -> Path:
-    """``src/`` of ``commit`` exported into ``dest`` (``git archive``); returns that ``src``."""
-    archive = subprocess.run(["git", "-C", str(REPO), "archive", commit, "src"], capture_output=True, check=False)
+    """``src/`` (and ``conf/``, which the package links to) of ``commit`` exported into ``dest`` (``git archive``);
+    returns that ``src``."""
+    archive = subprocess.run(["git", "-C", str(REPO), "archive", commit, "src", "conf"], capture_output=True,
+                             check=False)  # fmt: skip
     if archive.returncode != 0:
         raise RuntimeError(f"--base-commit {commit}: git archive failed: {archive.stderr.decode().strip()}")
     subprocess.run(["tar", "-x", "-C", str(dest)], input=archive.stdout, check=True)
     return dest / "src"
+
+
+def cpu_model() -> str:
+    """The CPU's model name (``/proc/cpuinfo``), else the machine type."""
+    import platform
+
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
 
 
 def compare(base: Path, new: Path, world: Path, rounds: int, iterations: int, threads: int) -> dict[str, Any]:
@@ -180,11 +195,9 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
                 print(f"== {name} ({src}): top-15 operators by self CPU time, {args.profile} iterations ==\n{table}")
             return {}
         result = compare(base, args.current, world, args.rounds, args.iterations, args.threads)
-    import platform
-
     import torch
 
-    result = {"torch": torch.__version__, "cpu": platform.processor() or platform.machine(), "cpus": os.cpu_count(),
+    result = {"torch": torch.__version__, "cpu": cpu_model(), "cpus": os.cpu_count(),
               "load_avg_1min": round(os.getloadavg()[0], 2),
               "baseline_commit": None if args.baseline else args.base_commit, **result}  # fmt: skip
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
