@@ -146,6 +146,16 @@ def hydra_command(config_name: str, body: Callable[[DictConfig], int | None],
 
 
 # -- key=value arguments (the commands that are not Hydra apps) --------------------------------------------------
+def command_args(argv: Sequence[str] | None, usage: str, doc: str | None) -> list[str] | None:
+    """A command's arguments (``sys.argv[1:]`` unless ``argv`` is given), or None once ``-h`` / ``--help`` has
+    printed ``usage`` and the module docstring ``doc`` (the command then exits 0)."""
+    args = list(sys.argv[1:] if argv is None else argv)
+    if any(a in ("-h", "--help") for a in args):
+        print(f"{usage}\n\n{(doc or '').strip()}")
+        return None
+    return args
+
+
 def parse_key_values(argv: Sequence[str], usage: str, options: Sequence[str],
                      valid: str | None = None) -> tuple[str, dict[str, str]]:  # fmt: skip
     """``ARG key=value ...`` -> ``(ARG, {key: value})``, the arguments of the commands that are not Hydra apps.
@@ -168,4 +178,4 @@ def parse_key_values(argv: Sequence[str], usage: str, options: Sequence[str],
     return argv[0], values
 
 
-__all__ = ["describe_override_error", "hydra_command", "is_config_error", "parse_key_values"]
+__all__ = ["command_args", "describe_override_error", "hydra_command", "is_config_error", "parse_key_values"]

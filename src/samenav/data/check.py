@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from samenav.cli import command_args, parse_key_values
 from samenav.data.layout import DataLayout, available_layouts, resolve_layout
 from samenav.tasks import TASKS, get_task
 
@@ -198,8 +199,6 @@ USAGE = "usage: python -m samenav.data.check ROOT [layout=NAME] [tasks=a,b] [spl
 
 def parse(argv: Sequence[str]) -> tuple[DataLayout, list[str] | None, list[str] | None]:
     """``ROOT`` then ``key=value`` arguments; unknown keys are errors naming the valid ones."""
-    from samenav.cli import parse_key_values
-
     valid = f"layout ({', '.join(available_layouts())}), tasks, splits, layout.KEY"
     given, opts = parse_key_values([*argv[:1], *(a.lstrip("+") for a in argv[1:])], USAGE,
                                    ("layout", "tasks", "splits", "layout.", "data.layout."), valid)  # fmt: skip
@@ -214,9 +213,8 @@ def parse(argv: Sequence[str]) -> tuple[DataLayout, list[str] | None, list[str] 
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    args = list(sys.argv[1:] if argv is None else argv)
-    if any(a in ("-h", "--help") for a in args):
-        print(f"{USAGE}\n\n{__doc__.strip()}")
+    args = command_args(argv, USAGE, __doc__)
+    if args is None:
         return 0
     try:
         layout, tasks, splits = parse(args)

@@ -25,11 +25,9 @@ from typing import Any
 import lightning as L
 from omegaconf import DictConfig, OmegaConf, open_dict
 
-from samenav.train.callbacks import check_checkpoint_order
 from samenav.train.checkpoints import (
     CKPT_DIR,
     LAST,
-    check_compatible,
     load_checkpoint_file,
     policy_state,
     resolve_ckpt_path,
@@ -40,8 +38,7 @@ from samenav.train.run import (
     METRICS_FILE,
     _best_checkpoint,
     _final_step,
-    _instantiate_all,
-    _plugins,
+    build_trainer,
     check_features,
     instantiate_checked,
     run_command,
@@ -186,24 +183,7 @@ def pretrain(cfg: DictConfig) -> dict[str, Any]:
     if bool(cfg.get("cache")) and ckpt_path is None and (out / CKPT_DIR / f"{LAST}.ckpt").is_file():
         ckpt_path = LAST  # a cached run killed before resumes (exactly) instead of stopping at its unfinished folder
     ckpt = resolve_ckpt_path(ckpt_path, out, bool(cfg.get("cache")) or run_dir_given(cfg))
-    if ckpt is not None:
-        saved = load_checkpoint_file(ckpt)
-        check_compatible(saved["state_dict"], module.state_dict(), ckpt, saved_hparams=saved.get("hyper_parameters"),
-                         current_hparams=dict(module.hparams))  # fmt: skip
-    callbacks = _instantiate_all(cfg.get("callbacks"), "callbacks")
-    try:
-        check_checkpoint_order(callbacks)
-    except ValueError as err:
-        raise ConfigError(str(err)) from None
-    loggers = _instantiate_all(cfg.get("logger"), "logger")
-    trainer: L.Trainer = instantiate_checked(cfg.trainer, "trainer", callbacks=callbacks, logger=loggers or False,
-                                             plugins=_plugins(cfg))  # fmt: skip
-    try:
-        from samenav.train.schedule import check_optimization
-
-        check_optimization(cfg.optim, cfg.get("lr_schedule"), trainer)
-    except ValueError as err:
-        raise ConfigError(str(err)) from None
+    trainer = build_trainer(cfg, module, ckpt)
 
     run: dict[str, Any] = {"task_name": "pretrain", "seed": int(cfg.seed), "profile": cfg.get("profile_name"),
                            "key": cache_key(cfg), "output_dir": str(out), "tasks": tasks,

@@ -15,17 +15,16 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from samenav.cli import command_args, parse_key_values
+
 OPTIONS = ("data", "episodes", "out")
 USAGE = "usage: python -m samenav.report RUN_DIR [data=DIR] [episodes=N] [out=DIR]"
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    args = list(sys.argv[1:] if argv is None else argv)
-    if any(a in ("-h", "--help") for a in args):
-        print(f"{USAGE}\n\n{__doc__.strip()}")
+    args = command_args(argv, USAGE, __doc__)
+    if args is None:
         return 0
-    from samenav.cli import parse_key_values
-
     try:
         run_dir, opts = parse_key_values(args, USAGE, OPTIONS)
     except ValueError as err:

@@ -310,11 +310,21 @@ def train(cfg: DictConfig) -> dict[str, Any]:
     check_view_features(dm, list(cfg.eval_splits) if cfg.get("evaluate", True) else [])
     module = build_module(cfg)
     ckpt = resolve_ckpt_path(cfg.get("ckpt_path"), out, run_dir_given(cfg))
+    trainer = build_trainer(cfg, module, ckpt)
+    if ckpt is not None:
+        run["resumed_from"] = str(ckpt)
+    return run_in_folder(cfg, trainer, module, dm, ckpt, run, started,
+                         lambda train_time: _after_fit(cfg, trainer, module, dm, ckpt, run, started, train_time))
+
+
+def build_trainer(cfg: DictConfig, module: L.LightningModule, ckpt: Path | None) -> L.Trainer:
+    """The checkpoint to resume checked against ``module``, then the callbacks, loggers and trainer (with the atomic
+    checkpoint writer), and the optimizer and schedule against the trainer: what training and pretraining build
+    before they touch their run folder, so a mistake in any of it fails first."""
     if ckpt is not None:
         saved = load_checkpoint_file(ckpt)
         check_compatible(saved["state_dict"], module.state_dict(), ckpt,
                          saved_hparams=saved.get("hyper_parameters"), current_hparams=dict(module.hparams))  # fmt: skip
-        run["resumed_from"] = str(ckpt)
     callbacks = _instantiate_all(cfg.get("callbacks"), "callbacks")
     try:
         check_checkpoint_order(callbacks)
@@ -327,9 +337,7 @@ def train(cfg: DictConfig) -> dict[str, Any]:
         check_optimization(cfg.optim, cfg.get("lr_schedule"), trainer)
     except ValueError as err:
         raise ConfigError(str(err)) from None
-
-    return run_in_folder(cfg, trainer, module, dm, ckpt, run, started,
-                         lambda train_time: _after_fit(cfg, trainer, module, dm, ckpt, run, started, train_time))
+    return trainer
 
 
 def _plugins(cfg: DictConfig) -> list[Any]:
@@ -534,5 +542,5 @@ def main(cfg: DictConfig) -> int:
     return run_command(train, cfg)
 
 
-__all__ = ["HYDRA_DIR", "METRICS_FILE", "build_datamodule", "build_module", "check_features", "fit_recorded", "main",
-           "run_command", "run_in_folder", "run_record", "train", "write_hydra_files"]
+__all__ = ["HYDRA_DIR", "METRICS_FILE", "build_datamodule", "build_module", "build_trainer", "check_features",
+           "fit_recorded", "main", "run_command", "run_in_folder", "run_record", "train", "write_hydra_files"]

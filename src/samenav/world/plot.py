@@ -26,6 +26,7 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.patches import Rectangle
 
+from samenav.cli import command_args, parse_key_values
 from samenav.data.episode import SPLITS, TASKS, Episode
 from samenav.data.layout import DataLayout
 from samenav.data.readers import read_episodes
@@ -266,8 +267,6 @@ def draw(graph: NavGraph, house: House | None, episode: Episode | None, out: Pat
 
 def parse(argv: Sequence[str]) -> tuple[Path, dict[str, str]]:
     """``ROOT key=value ...`` (:func:`samenav.cli.parse_key_values`): the data root and the options."""
-    from samenav.cli import parse_key_values
-
     root, opts = parse_key_values(argv, USAGE, OPTIONS)
     return Path(root), opts
 
@@ -298,9 +297,8 @@ def plot(root: Path, scan: str | None = None, instr_id: str | None = None, task:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    args = list(sys.argv[1:] if argv is None else argv)
-    if any(a in ("-h", "--help") for a in args):
-        print(f"{USAGE}\n\n{__doc__.strip()}")
+    args = command_args(argv, USAGE, __doc__)
+    if args is None:
         return 0
     try:
         root, opts = parse(args)
