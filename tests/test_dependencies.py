@@ -25,6 +25,10 @@ PYPROJECT = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
 USED_WITHOUT_IMPORT = {
     "wandb": "the default logger: conf/logger/wandb.yaml builds Lightning's WandbLogger, which imports wandb",
 }
+# optional modules no pip package provides, imported only inside a function that names them when they are missing
+NOT_ON_PIP = {
+    "habitat_sim": "Habitat's simulator (conda / source builds): samenav.sim.continuous.habitat.require_habitat_sim",
+}
 
 
 def _name(requirement: str) -> str:
@@ -63,7 +67,9 @@ def _imports(root: Path) -> Iterator[tuple[str, Path, bool]]:
                 continue
             for name in names:
                 top = name.split(".")[0]
-                if top not in sys.stdlib_module_names and top != "samenav" and top not in local:
+                if top in NOT_ON_PIP:
+                    assert id(node) in in_function, f"{path}: {top} ({NOT_ON_PIP[top]}) imported at module level"
+                elif top not in sys.stdlib_module_names and top != "samenav" and top not in local:
                     yield top, path, id(node) not in in_function
 
 

@@ -12,6 +12,7 @@ from samenav.data.readers import read_episodes
 from samenav.sim.graph import Connectivity
 from samenav.world import generate
 from samenav.world.build import read_manifest
+from samenav.world.writers.view_classes import VIEW_CLASSES_FILE
 
 TASKS = ("r2r", "rxr_en", "reverie", "soon", "cvdn", "objnav", "r2r_ce", "scalevln")
 
@@ -24,7 +25,9 @@ def _hashes(root: Path) -> dict[str, str]:
 @pytest.mark.slow
 def test_same_seed_same_bytes(tiny_world: Path, tmp_path: Path) -> None:
     again = generate("tiny", tmp_path / "again", seed=0)
-    assert _hashes(again) == _hashes(tiny_world)
+    generated = _hashes(tiny_world)
+    generated.pop(VIEW_CLASSES_FILE, None)  # pretraining derives it on first use (tests that pretrain on this world)
+    assert _hashes(again) == generated
 
 
 def test_every_file_of_the_layout_is_written(tiny_world: Path) -> None:

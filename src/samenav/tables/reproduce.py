@@ -272,6 +272,12 @@ def check_train_overrides(todo: Sequence[Job], opts: Options) -> None:
     except Exception as err:
         if not is_config_error(err):
             raise
+        try:  # a row's own bad override fails that row's job, not the sweep: blame train_overrides only if it is theirs
+            compose_config("train", [o for o in overrides if o not in opts.train_overrides])
+        except Exception as row_err:
+            if not is_config_error(row_err):
+                raise
+            return
         raise SystemExit(f"reproduce: train_overrides={list(opts.train_overrides)}: "
                          f"{describe_override_error(err, overrides)}") from None
 
