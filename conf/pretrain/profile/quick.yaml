@@ -14,8 +14,8 @@ data:
   val_batch_size: 32
   heldout_max_episodes: 48
 trainer:
-  max_steps: 4000          # ~20 min: a step of the task mix costs ~1/3.4 of a quick DAgger iteration
-  val_check_interval: 500  # (benchmarks/bench_pretrain.py), and quick's 1800 iterations take ~28 min
+  max_steps: 4000          # a fixed budget of a quarter-hour or so on 2 idle cores (docs/pretraining.md)
+  val_check_interval: 500
   log_every_n_steps: 10
 callbacks:
   last:
