@@ -114,3 +114,10 @@ def test_an_evaluation_run_writes_its_report(tiny_world: Path, tmp_path: Path) -
     assert images(found["episodes"]) == ["episode_r2r_0.png", "episode_r2r_1.png"]
     notes = missing_notes(page)
     assert any("no training log" in n for n in notes) and any("no routing statistics" in n for n in notes)
+
+
+def test_continuous_tasks_list_their_own_metrics() -> None:
+    from samenav.report.page import metric_order
+
+    assert metric_order("objnav_ce") == ("tl", "ne", "sr", "osr", "spl", "soft_spl")  # Habitat's ObjectNav + SoftSPL
+    assert "ndtw" in metric_order("r2r_ce") and "soft_spl" not in metric_order("r2r_ce")

@@ -171,9 +171,13 @@ def training_sections(run_dir: Path, out: Path) -> tuple[Section, Section]:
 def metric_order(task: str) -> tuple[str, ...]:
     """The task's metrics in the order ``samenav.score`` prints them."""
     from samenav.metrics.evaluate import METRIC_KEYS
-    from samenav.sim.continuous.metrics import CONTINUOUS_METRIC_KEYS
+    from samenav.sim.continuous.metrics import CONTINUOUS_METRIC_KEYS, OBJECTNAV_METRIC_KEYS
+    from samenav.tasks import GOAL_SET_TASKS
 
-    return tuple(METRIC_KEYS.get(task, CONTINUOUS_METRIC_KEYS))
+    if task in METRIC_KEYS:
+        return tuple(METRIC_KEYS[task])
+    # a continuous task: goal view points are scored by Habitat's ObjectNav rule (with SoftSPL), paths as R2R-CE
+    return OBJECTNAV_METRIC_KEYS if task in GOAL_SET_TASKS else CONTINUOUS_METRIC_KEYS
 
 
 def metrics_section(metrics: Mapping[str, Any] | None, problem: str | None) -> Section:
