@@ -17,6 +17,13 @@ from samenav.sim.continuous.env import ContinuousNavEnv, add_positions
 __all__ = ["follow_goal", "follow_reference", "random_waypoints"]
 
 
+
+def _predictions(env: ContinuousNavEnv, episodes: Sequence[Episode]) -> list[dict[str, Any]]:
+    """The drivers' submission entries: each episode's high-level trajectory plus its low-level positions."""
+    entries = [{"instr_id": ep.instr_id, "trajectory": [list(t) for t in traj]}
+               for ep, traj in zip(episodes, env.trajectories)]  # fmt: skip
+    return add_positions(env, entries)
+
 def follow_reference(
     env: ContinuousNavEnv,
     episodes: Sequence[Episode],
@@ -72,9 +79,7 @@ def follow_reference(
         if all(done):
             break
         obs = env.step(targets)
-    entries = [{"instr_id": ep.instr_id, "trajectory": [list(t) for t in traj]}
-               for ep, traj in zip(episodes, env.trajectories)]  # fmt: skip
-    return add_positions(env, entries)
+    return _predictions(env, episodes)
 
 
 def random_waypoints(
@@ -92,9 +97,7 @@ def random_waypoints(
         if done.all():
             break
         obs = env.step(targets)
-    entries = [{"instr_id": ep.instr_id, "trajectory": [list(t) for t in traj]}
-               for ep, traj in zip(episodes, env.trajectories)]  # fmt: skip
-    return add_positions(env, entries)
+    return _predictions(env, episodes)
 
 
 def follow_goal(
@@ -132,6 +135,4 @@ def follow_goal(
         if all(done):
             break
         env.step(targets)
-    entries = [{"instr_id": ep.instr_id, "trajectory": [list(t) for t in traj]}
-               for ep, traj in zip(episodes, env.trajectories)]  # fmt: skip
-    return add_positions(env, entries)
+    return _predictions(env, episodes)
