@@ -122,7 +122,7 @@ def test_a_logger_without_its_optional_package_is_one_config_error_naming_the_ex
     import pytest
     from omegaconf import OmegaConf
 
-    from samenav.train.errors import ConfigError
+    from samenav.errors import ConfigError
     from samenav.train.run import instantiate_checked
 
     if importlib.util.find_spec("tensorboard") or importlib.util.find_spec("tensorboardX"):

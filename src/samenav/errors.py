@@ -1,7 +1,7 @@
 """Errors the entry points turn into one clear message and an exit code (no traceback).
 
 They live in the lowest layer (docs/architecture.md) so that every layer can raise them: the datamodule a missing
-file, the rollout a non-finite probability, training a diverged loss. ``samenav.train.errors`` names the same classes.
+file, the rollout a non-finite probability, training a diverged loss.
 
 Exit codes (docs/runs.md): 0 done, 2 a user error (bad override, missing or malformed file, a run folder in use or
 already finished), 3 a diverged run (non-finite loss, gradient or action probability), 143 after SIGTERM (the

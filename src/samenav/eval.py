@@ -21,8 +21,8 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 
 from samenav.cli import hydra_command
+from samenav.errors import ConfigError
 from samenav.train.config import register_resolvers
-from samenav.train.errors import ConfigError
 
 log = logging.getLogger(__name__)
 register_resolvers()

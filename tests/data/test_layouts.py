@@ -121,8 +121,8 @@ def test_check_names_a_missing_and_a_malformed_file(tmp_path: Path, capsys: pyte
 
 def test_training_stops_with_the_check_list(worlds: dict[str, Path], tmp_path: Path) -> None:
     """The DataModule the train command builds (``data.root=D data/layout=same``) checks before anything trains."""
+    from samenav.errors import ConfigError, DataNotFoundError
     from samenav.train.config import compose_config
-    from samenav.train.errors import ConfigError, DataNotFoundError
     from samenav.train.run import build_datamodule
 
     root = tmp_path / "same"
@@ -201,7 +201,7 @@ def test_check_takes_layout_overrides(worlds: dict[str, Path], tmp_path: Path, c
 
 def test_the_embedded_world_is_generated_in_the_layout_asked_for(worlds: dict[str, Path], tmp_path: Path) -> None:
     from samenav.data.datamodule import ensure_world
-    from samenav.train.errors import DataNotFoundError
+    from samenav.errors import DataNotFoundError
 
     root = ensure_world(tmp_path / "w", "tiny", 0, DataLayout.preset("scalevln", tmp_path / "w"))
     assert (root / "R2R" / "features" / "clip_vit-b16_mp3d_hm3d_gibson.hdf5").is_file()

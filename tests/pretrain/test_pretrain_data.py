@@ -8,9 +8,9 @@ import sys
 
 import pytest
 
+from samenav.errors import ConfigError
 from samenav.pretrain.data import HELDOUT, PretrainDataModule, split_heldout
 from samenav.pretrain.run import pretrain
-from samenav.train.errors import ConfigError
 
 
 def test_no_validation_or_test_house_in_the_pretraining_data(world_data):

@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pytest
 
+from samenav.errors import RunFolderError
 from samenav.pretrain.run import pretrain
-from samenav.train.errors import RunFolderError
 from samenav.train.lock import LOCK_FILE, RunLock
 from samenav.train.results import read_metrics
 

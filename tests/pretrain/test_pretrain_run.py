@@ -8,10 +8,10 @@ from pathlib import Path
 import pytest
 import torch
 
+from samenav.errors import ConfigError, SamenavRunError
 from samenav.models.weights import CHECKPOINT_FORMAT, load_checkpoint, load_policy, save_policy
 from samenav.pretrain.run import POLICY_FILE, pretrain, pretrained_checkpoint
 from samenav.train.config import compose_config
-from samenav.train.errors import ConfigError, SamenavRunError
 
 TRAIN_FAST = [
     "profile=smoke", "logger=csv", "~callbacks.progress", "trainer.enable_progress_bar=false",

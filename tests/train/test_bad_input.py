@@ -8,14 +8,14 @@ from pathlib import Path
 
 import pytest
 
-from samenav.eval import evaluate
-from samenav.train.errors import (
+from samenav.errors import (
     CheckpointMismatchError,
     CheckpointNotFoundError,
     ConfigError,
     DataNotFoundError,
     SamenavRunError,
 )
+from samenav.eval import evaluate
 from samenav.train.run import train
 
 
@@ -183,7 +183,7 @@ def test_ndtw_and_sdtw_cost_one_dtw_per_episode(task, monkeypatch):
 
 
 def test_eval_into_an_unwritable_folder_fails_before_evaluating(eval_cfg, tmp_path):
-    from samenav.train.errors import RunFolderError
+    from samenav.errors import RunFolderError
 
     (tmp_path / "file").write_text("not a folder")
     with pytest.raises(RunFolderError, match=r"cannot write into .*file/ev"):

@@ -10,9 +10,9 @@ from pathlib import Path
 import pytest
 import torch
 
+from samenav.errors import ConfigError
 from samenav.train.callbacks import ComputeSettings
 from samenav.train.compute import configure, keep_freed_memory, matmul_precision
-from samenav.train.errors import ConfigError
 
 
 @pytest.fixture(autouse=True)

@@ -77,7 +77,7 @@ def test_blind_empties_every_instruction_to_cls_sep(tiny_world):
 
 
 def test_a_user_data_root_is_never_generated_into(tmp_path):
-    from samenav.train.errors import DataNotFoundError
+    from samenav.errors import DataNotFoundError
 
     dm = NavDataModule(tmp_path / "mine", ["r2r"])
     with pytest.raises(DataNotFoundError, match="mine does not exist"):
@@ -87,7 +87,7 @@ def test_a_user_data_root_is_never_generated_into(tmp_path):
 
 def test_a_world_from_an_older_preset_is_an_error_not_reused(tiny_world: Path, tmp_path: Path) -> None:
     from samenav.data.datamodule import ensure_world
-    from samenav.train.errors import DataNotFoundError
+    from samenav.errors import DataNotFoundError
     from samenav.world import generate
 
     assert ensure_world(tiny_world, "tiny", 0) == tiny_world  # up to date: reused as it is

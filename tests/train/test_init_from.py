@@ -13,9 +13,9 @@ import pytest
 import torch
 
 from samenav import convert
+from samenav.errors import CheckpointMismatchError, CheckpointNotFoundError
 from samenav.eval import evaluate
 from samenav.models import build_policy, export_duet_state_dict
-from samenav.train.errors import CheckpointMismatchError, CheckpointNotFoundError
 from samenav.train.run import build_module, train
 
 

@@ -12,7 +12,7 @@ import torch
 from lightning.pytorch.callbacks import Timer
 
 import samenav.train.module as module_mod
-from samenav.train.errors import ConfigError
+from samenav.errors import ConfigError
 from samenav.train.run import train
 from samenav.train.schedule import budget_used, lr_factor, time_lr_factor
 

@@ -20,15 +20,15 @@ import torch
 
 import samenav.agent.rollout as rollout_module
 import samenav.train.run as run_module
-from samenav.train.callbacks import CSVLogger
-from samenav.train.checkpoints import AtomicCheckpointIO, non_finite_tensors
-from samenav.train.errors import (
+from samenav.errors import (
     DivergenceError,
     NonFiniteGradientError,
     NonFiniteLossError,
     NonFiniteProbabilityError,
     RunFolderError,
 )
+from samenav.train.callbacks import CSVLogger
+from samenav.train.checkpoints import AtomicCheckpointIO, non_finite_tensors
 from samenav.train.lock import RunLock
 from samenav.train.results import read_metrics
 from samenav.train.run import train

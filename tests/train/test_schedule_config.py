@@ -10,7 +10,7 @@ import pytest
 import torch
 from hydra.utils import instantiate
 
-from samenav.train.errors import ConfigError
+from samenav.errors import ConfigError
 from samenav.train.module import NavLightningModule
 from samenav.train.run import train
 from samenav.train.schedule import check_optimization

@@ -19,7 +19,7 @@ import numpy as np
 
 from samenav.data.datamodule import EVAL_ONLY_TASKS, TRAIN_ONLY_TASKS, NavDataModule
 from samenav.data.episode import TASKS, Episode
-from samenav.train.errors import ConfigError, DataNotFoundError
+from samenav.errors import ConfigError, DataNotFoundError
 
 log = logging.getLogger(__name__)
 

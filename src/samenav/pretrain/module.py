@@ -17,9 +17,9 @@ from typing import Any
 import numpy as np
 import torch
 
+from samenav.errors import NonFiniteLossError
 from samenav.pretrain.heads import PretrainHeads
 from samenav.pretrain.tasks import SAP_ENDS, check_tasks, draw_task, run_task, tasks_for
-from samenav.train.errors import NonFiniteLossError
 from samenav.train.module import NavLightningModule, _plain
 
 SCORE_KEY = "heldout/score"

@@ -25,6 +25,7 @@ from typing import Any
 import lightning as L
 from omegaconf import DictConfig, OmegaConf, open_dict
 
+from samenav.errors import ConfigError
 from samenav.train.checkpoints import (
     CKPT_DIR,
     LAST,
@@ -32,7 +33,6 @@ from samenav.train.checkpoints import (
     policy_state,
     resolve_ckpt_path,
 )
-from samenav.train.errors import ConfigError
 from samenav.train.results import atomic_write_json, write_metrics
 from samenav.train.run import (
     METRICS_FILE,

@@ -240,8 +240,8 @@ def pretrained_init(opts: Options) -> PretrainedInit:
     if opts.profile not in PRETRAIN_PROFILES:
         raise SystemExit(f"reproduce: profile {opts.profile!r} has no pretraining for its `init: pretrained` rows; "
                          f"give pretrained=<policy.pt> (profiles with one: {', '.join(PRETRAIN_PROFILES)})")
+    from samenav.errors import SamenavRunError
     from samenav.pretrain.run import pretrained_checkpoint
-    from samenav.train.errors import SamenavRunError
 
     base, make = PRETRAIN_PROFILES[opts.profile]
     overrides = (*base, *opts.pretrain_overrides)
@@ -292,8 +292,8 @@ def ensure_init(init: PretrainedInit, log: Callable[[str], None] = print) -> Non
                if init.command else "")  # fmt: skip
         raise BadInput(f"reproduce: the pretrained checkpoint {init.path} does not exist; {how}give "
                        "pretrained=<policy.pt> (a pretraining run's or a converted ScaleVLN checkpoint)")  # fmt: skip
+    from samenav.errors import SamenavRunError
     from samenav.pretrain.run import ensure_pretrained
-    from samenav.train.errors import SamenavRunError
 
     assert init.overrides is not None
     log(f"reproduce: pretraining the initialisation of the `init: pretrained` rows: {init.command}")

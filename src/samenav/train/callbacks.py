@@ -123,7 +123,7 @@ class LastCheckpoint(Checkpoint):
         return bool(flag.item())
 
     def _terminate(self, trainer: L.Trainer) -> None:
-        from samenav.train.errors import RunTerminated
+        from samenav.errors import RunTerminated
 
         self.save(trainer)
         raise RunTerminated(f"terminated (SIGTERM) at global step {trainer.global_step}, last.ckpt saved there")

@@ -22,8 +22,8 @@ import torch
 from lightning.pytorch.plugins.io import TorchCheckpointIO
 
 from samenav.atomic import TMP_SUFFIX, write_atomically
+from samenav.errors import CheckpointMismatchError, CheckpointNotFoundError, CheckpointWriteError, DivergenceError
 from samenav.models.weights import policy_state
-from samenav.train.errors import CheckpointMismatchError, CheckpointNotFoundError, CheckpointWriteError, DivergenceError
 
 log = logging.getLogger(__name__)
 
@@ -41,7 +41,7 @@ def resolve_ckpt_path(ckpt_path: str | Path | None, output_dir: str | Path, run_
     if ckpt_path is None or str(ckpt_path) == "":
         return None
     if str(ckpt_path) == LAST:
-        from samenav.train.errors import RunFolderError
+        from samenav.errors import RunFolderError
 
         if not run_dir_given:
             raise RunFolderError("ckpt_path=last resumes the run folder named by hydra.run.dir=<run folder> "

@@ -17,7 +17,7 @@ from collections.abc import Iterator
 
 import torch
 
-from samenav.train.errors import ConfigError
+from samenav.errors import ConfigError
 
 log = logging.getLogger(__name__)
 

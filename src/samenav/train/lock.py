@@ -22,7 +22,7 @@ import weakref
 from pathlib import Path
 from types import TracebackType
 
-from samenav.train.errors import RunFolderError
+from samenav.errors import RunFolderError
 
 LOCK_FILE = ".lock"
 

@@ -35,9 +35,9 @@ from lightning.pytorch.callbacks import Timer
 from omegaconf import DictConfig, OmegaConf
 
 from samenav.data.episode import Episode
+from samenav.errors import NonFiniteGradientError, NonFiniteLossError, NonFiniteProbabilityError
 from samenav.models.config import build_policy
 from samenav.models.moe import balance_objective
-from samenav.train.errors import NonFiniteGradientError, NonFiniteLossError, NonFiniteProbabilityError
 from samenav.train.evaluate import continuous_world_for, policy_predictions, score_split
 from samenav.train.results import SCORE_METRIC, selection_score
 from samenav.train.routing_stats import RoutingStats
@@ -59,8 +59,8 @@ def step_seed(seed: int, step: int, rank: int) -> int:
 
 def init_policy(policy: torch.nn.Module, path: str, source: str) -> Any:
     """Load ``init_from`` into ``policy``; a missing, unreadable or unfitting file is one clear error (exit 2)."""
+    from samenav.errors import CheckpointMismatchError, CheckpointNotFoundError
     from samenav.models.weights import CheckpointShapeError, load_checkpoint
-    from samenav.train.errors import CheckpointMismatchError, CheckpointNotFoundError
 
     try:
         report = load_checkpoint(policy, path, source=source)

@@ -28,6 +28,7 @@ from omegaconf import DictConfig, OmegaConf, open_dict
 
 from samenav.atomic import write_atomically
 from samenav.data.datamodule import NavDataModule
+from samenav.errors import EXIT_SIGTERM, ConfigError, RunFolderError, RunTerminated, SamenavRunError
 from samenav.report import write_run_report
 from samenav.train.callbacks import check_checkpoint_order
 from samenav.train.checkpoints import (
@@ -40,7 +41,6 @@ from samenav.train.checkpoints import (
     resolve_ckpt_path,
 )
 from samenav.train.compute import configure as configure_compute
-from samenav.train.errors import EXIT_SIGTERM, ConfigError, RunFolderError, RunTerminated, SamenavRunError
 from samenav.train.evaluate import evaluate_policy
 from samenav.train.lock import RunLock, claim_run_logs, drop_run_logs
 from samenav.train.module import NavLightningModule
@@ -109,7 +109,7 @@ def check_features(dm: NavDataModule, model_cfg: Mapping[str, Any]) -> None:
     try:
         have = _feature_dim(dm.resources.views)
     except (OSError, ValueError, KeyError) as err:
-        from samenav.train.errors import DataNotFoundError
+        from samenav.errors import DataNotFoundError
 
         raise DataNotFoundError(f"view features {dm.layout.path('view_features')}: {err}") from None
     if want is not None and int(want) != have:
@@ -126,7 +126,7 @@ def check_view_features(dm: NavDataModule, eval_splits: list[str]) -> None:
 
     import numpy as np
 
-    from samenav.train.errors import DataNotFoundError
+    from samenav.errors import DataNotFoundError
 
     episodes = [ep for eps in dm.train_episodes.values() for ep in eps]
     episodes += [ep for _, _, eps in dm.val_sets for ep in eps]
