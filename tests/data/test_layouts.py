@@ -87,6 +87,54 @@ def test_check_passes_on_each_layout(worlds: dict[str, Path], name: str, capsys:
     assert str(layout.annotations("soon", "val_unseen").relative_to(worlds[name])) in out
 
 
+def test_same_lmdb_objects_are_the_hdf5_ones(worlds: dict[str, Path], tiny_world: Path) -> None:
+    """The ``same`` world's object features are LMDB folders in the release's form; they read back exactly as the
+    HDF5 files of samenav's own layout (features, ids, directions, box features), and are byte-deterministic."""
+    import numpy as np
+
+    from samenav.sim.features import ObjectStore
+
+    same, own = DataLayout.preset("same", worlds["same"]), DataLayout(tiny_world)
+    for task in ("reverie", "soon"):
+        lmdb, hdf5 = ObjectStore(same.object_features(task)), ObjectStore(own.object_features(task))
+        assert lmdb.format == "lmdb" and hdf5.format == "hdf5" and (same.object_features(task) / "data.mdb").is_file()
+        keys = sorted(hdf5.file)
+        assert sorted(lmdb.file) == keys and len(keys) > 10
+        for key in keys:
+            scan, _, vp = key.rpartition("_")
+            a, b = lmdb[scan, vp], hdf5[scan, vp]
+            assert a.ids == b.ids and len(a) > 0, key
+            np.testing.assert_array_equal(a.feats, b.feats)
+            np.testing.assert_array_equal(a.directions, b.directions)
+            np.testing.assert_allclose(a.boxes, b.boxes, rtol=1e-6, atol=1e-7)
+        lmdb.close()
+        hdf5.close()
+
+
+@pytest.mark.slow
+def test_one_step_on_the_same_layout(worlds: dict[str, Path], tmp_path: Path) -> None:
+    """``data.root=D data/layout=same``: one SOON training step and the final evaluation of REVERIE and SOON read
+    the LMDB object features (the predicted objects are ids from them)."""
+    from samenav.sim.features import ObjectStore
+    from samenav.train.config import compose_config
+    from samenav.train.run import train
+
+    overrides = ["profile=smoke", "logger=csv", "trainer.enable_model_summary=false", "torch_threads=1",
+                 "data.batch_size=2", "data.val_batch_size=4", f"data.root={worlds['same']}", "data/layout=same",
+                 "data=single", "data.train_tasks=soon", "data.val_tasks=[reverie,soon]", "trainer.max_steps=1",
+                 "trainer.val_check_interval=1", "eval_max_episodes=3"]  # fmt: skip
+    out = tmp_path / "run"
+    metrics = train(compose_config("train", overrides, out))
+    assert metrics["run"]["status"] == "done" and metrics["run"]["global_step"] == 1
+    assert {"val_unseen/reverie/sr", "val_unseen/soon/det_sr"} <= set(metrics)
+    preds = json.loads((out / "submissions" / "submit_reverie_val_unseen.json").read_text())
+    layout = DataLayout.preset("same", worlds["same"])
+    store = ObjectStore(layout.object_features("reverie"))
+    scans = {e.instr_id: e.scan for e in read_episodes("reverie", "val_unseen", layout)}
+    seen = {i for p in preds for vp, *_ in p["trajectory"] for i in store[scans[p["instr_id"]], vp].ids}
+    assert preds and all(str(p["predObjId"]) in seen for p in preds)
+
+
 def test_check_names_a_missing_and_a_malformed_file(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
     from samenav.world import generate
 
@@ -109,12 +157,20 @@ def test_check_names_a_missing_and_a_malformed_file(tmp_path: Path, capsys: pyte
     assert [(f.what, f.status) for f in findings] == [
         ("connectivity", "missing"), ("view features", "missing"), ("annotations", "missing")
     ]
-    # SAME's LMDB object features are a folder: named as such, not silently skipped
+    # SAME's LMDB object features: a folder without its database, or a record of another layout, is named
     obj = layout.object_features("reverie")
-    obj.unlink()
-    obj.mkdir()
+    assert next(f for f in check(layout, ["reverie"], ["val_unseen"]) if f.what == "object features").ok
+    (obj / "data.mdb").unlink()
     finding = next(f for f in check(layout, ["reverie"], ["val_unseen"]) if f.what == "object features")
-    assert finding.status == "malformed" and "LMDB" in finding.detail
+    assert finding.status == "malformed" and "a folder without data.mdb, so not an LMDB" in finding.detail
+    from samenav.sim.lmdb_store import LMDBWriter
+
+    shutil.rmtree(obj)
+    writer = LMDBWriter(obj)
+    writer.put_many({f"{Connectivity.load(layout.connectivity).scans[0]}_vp": {"fts": [[1.0]], "obj_ids": ["1"]}})
+    writer.close()
+    finding = next(f for f in check(layout, ["reverie"], ["val_unseen"]) if f.what == "object features")
+    assert finding.status == "malformed" and "field 'fts' must be a msgpack-numpy array" in finding.detail
     assert main([str(root), "layout=hamt"]) == 2 and "valid layouts" in capsys.readouterr().err
     assert main([str(root), "task=r2r"]) == 2 and "unknown option 'task'" in capsys.readouterr().err
 
@@ -200,8 +256,8 @@ def test_check_takes_layout_overrides(worlds: dict[str, Path], tmp_path: Path, c
 
 
 def test_the_embedded_world_is_generated_in_the_layout_asked_for(worlds: dict[str, Path], tmp_path: Path) -> None:
-    from samenav.data.datamodule import ensure_world
     from samenav.errors import DataNotFoundError
+    from samenav.world.source import ensure_world
 
     root = ensure_world(tmp_path / "w", "tiny", 0, DataLayout.preset("scalevln", tmp_path / "w"))
     assert (root / "R2R" / "features" / "clip_vit-b16_mp3d_hm3d_gibson.hdf5").is_file()

@@ -1,8 +1,9 @@
 # The SAME release's data/ folder (GengzeZhou/SAME: README.md "Data Preparation", src/configs/default.yaml
 # `dataset`, `simulator`, `feature`). Split names as its configs map them (R2R train = train_mergesim, SOON
 # val_seen / val_unseen = val_unseen_instrs / val_unseen_house, test = test_v2, CVDN test = test_cleaned, ObjectNav
-# under MP3D/habitatweb and MP3D/v1). SAME's object features are LMDB folders, which samenav does not read: the
-# layout expects DUET's HDF5 object files in SAME's features/obj_features folder. R2R-CE is not in the release.
+# under MP3D/habitatweb and MP3D/v1). Object features are the release's LMDB folders (src/tasks/feature_db.py:
+# msgpack-numpy records keyed {scan}_{viewpoint}; samenav.sim.lmdb_store); pointing the key at a DUET .hdf5 reads that.
+# R2R-CE is not in the release.
 name: same
 connectivity_dir: simulator/connectivity
 view_features: features/img_features/clip_vit-b16_mp3d_hm3d_gibson.hdf5
@@ -11,9 +12,9 @@ scalevln: R2R/R2R_scalevln_aug_train_enc.json
 rxr_en: RXR-EN/RXR-EN_{split}_enc.json
 reverie: REVERIE/REVERIE_{split}_enc.json
 reverie_bboxes: REVERIE/BBoxes.json
-reverie_obj_features: features/obj_features/obj.avg.top3.min80_vit_base_patch16_224_imagenet.hdf5
+reverie_obj_features: features/obj_features/reverie_obj_feat
 soon: SOON/{split}_enc_pseudo_obj_ade30k_label.jsonl
-soon_obj_features: features/obj_features/filtered_butd_bboxes.hdf5
+soon_obj_features: features/obj_features/soon_obj_feat
 cvdn: CVDN/{split}.json
 objnav_dir: MP3D/{split}
 r2r_ce: R2R_CE/{split}/{split}.json.gz

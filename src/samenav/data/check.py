@@ -67,26 +67,30 @@ def _scans(layout: DataLayout) -> tuple[Finding, list[str], Any]:
     return Finding("", "", "connectivity", folder, "ok", f"{len(graphs.scans)} scans"), list(graphs.scans), graphs
 
 
-def _hdf5(path: Path, what: str, task: str, scans: Sequence[str], need_all: bool) -> Finding:
-    """An HDF5 file keyed ``{scan}_{viewpoint}``: its keys must cover the scans (all of them for view features;
-    object files skip viewpoints without objects, so any scan key counts)."""
-    import h5py
+def _features(path: Path, what: str, task: str, scans: Sequence[str], need_all: bool) -> Finding:
+    """An HDF5 file or LMDB folder keyed ``{scan}_{viewpoint}`` (``samenav.sim.features.feature_format``): its keys
+    must cover the scans (all of them for view features; object files skip viewpoints without objects, so any scan
+    key counts) and its first value must read (``store[scan, vp]``)."""
+    from samenav.sim.features import FeatureStore, ObjectStore, feature_format
 
-    if path.is_dir():
-        return Finding(task, "", what, path, "malformed", "a folder (the SAME release's LMDB format?); samenav reads "
-                       "HDF5 files keyed {scan}_{viewpoint}, as DUET writes them")  # fmt: skip
-    if not path.is_file():
+    if not path.exists():
         return Finding(task, "", what, path, "missing")
     try:
-        with h5py.File(path, "r") as f:
-            keyed = {k.rpartition("_")[0] for k in f}
-    except OSError as err:
-        return Finding(task, "", what, path, "malformed", f"not an HDF5 file ({_message(err)})")
+        kind = feature_format(path)
+        with (ObjectStore if task else FeatureStore)(path, cache_size=0) as store:
+            keys = list(store.file)
+            keyed = {k.rpartition("_")[0] for k in keys}
+            if keys:
+                scan, _, vp = keys[0].rpartition("_")
+                store[scan, vp]
+    except (OSError, ValueError, KeyError) as err:
+        hint = "not an HDF5 file: " if isinstance(err, OSError) and path.is_file() else ""
+        return Finding(task, "", what, path, "malformed", hint + _message(err))
     absent = [s for s in scans if s not in keyed]
     if scans and (absent if need_all else len(absent) == len(scans)):
         shown = ", ".join(absent[:5]) + (f" (+{len(absent) - 5} more)" if len(absent) > 5 else "")
         return Finding(task, "", what, path, "malformed", f"no '{{scan}}_{{viewpoint}}' keys for scans {shown}")
-    return Finding(task, "", what, path, "ok", f"{len(scans) - len(absent)} of {len(scans)} scans")
+    return Finding(task, "", what, path, "ok", f"{kind}, {len(scans) - len(absent)} of {len(scans)} scans")
 
 
 def _annotations(layout: DataLayout, task: str, split: str, graphs: Any) -> Finding:
@@ -138,11 +142,11 @@ def check(
     for task in tasks:
         get_task(task)
     conn, scans, graphs = _scans(layout)
-    out = [conn, _hdf5(layout.path("view_features"), "view features", "", scans, need_all=True)]
+    out = [conn, _features(layout.path("view_features"), "view features", "", scans, need_all=True)]
     for task in tasks:
         path = layout.object_features(task)
         if path is not None:
-            out.append(_hdf5(path, "object features", task, scans, need_all=False))
+            out.append(_features(path, "object features", task, scans, need_all=False))
         asked = splits.get(task) if isinstance(splits, Mapping) else splits
         for split in requested_splits(layout, task, asked, strict):
             out.append(_annotations(layout, task, split, graphs))

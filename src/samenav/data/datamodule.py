@@ -85,7 +85,7 @@ class NavResources:
 
             for task in OBJECT_TASKS:
                 path = self.layout.object_features(task)
-                if path is not None and path.is_file():
+                if path is not None and path.exists():  # a file (HDF5) or an LMDB folder
                     self._objects[task] = ObjectStore(path, cache_size=self.cache_size)
         return self._objects
 

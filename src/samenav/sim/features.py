@@ -1,14 +1,17 @@
-"""HDF5 feature stores for views and objects, keyed ``f"{scan}_{viewpoint}"`` (docs/formats.md).
+"""Feature stores for views and objects, keyed ``f"{scan}_{viewpoint}"`` (docs/formats.md).
 
-The file is opened on first read and once per process: a handle inherited through ``fork`` (dataloader workers) is
-never reused, the child reopens its own. Reads go through a bounded LRU cache of read-only arrays, so a long run
-neither reopens the file per read nor grows without limit (two bugs of the SAME release).
+One reader per kind, the format chosen from the path: a file is HDF5 (DUET's form), a folder holding ``data.mdb``
+an LMDB database (the SAME release's form, ``samenav.sim.lmdb_store``). The file is opened on first read and once
+per process: a handle inherited through ``fork`` (dataloader workers) is never reused, the child reopens its own.
+Reads go through a bounded LRU cache of read-only arrays, so a long run neither reopens the file per read nor grows
+without limit (two bugs of the SAME release).
 """
 
 from __future__ import annotations
 
 import os
 from collections import OrderedDict
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -18,29 +21,49 @@ import numpy as np
 
 from samenav.sim.geometry import IMAGE_HEIGHT, IMAGE_WIDTH, NUM_VIEWS, angle_feature, relative_angles
 
-__all__ = ["FeatureStore", "ObjectFeatures", "ObjectStore"]
+__all__ = ["FeatureStore", "ObjectFeatures", "ObjectStore", "feature_format"]
+
+LMDB_SOON_IMAGE = 224  # the SAME release's SOON boxes are in the 224x224 views its features were cut from
 
 
-class _HDF5Cache:
-    """Lazy, fork-aware HDF5 handle plus a bounded LRU cache of decoded entries."""
+def feature_format(path: Path) -> str:
+    """``"hdf5"`` for a file, ``"lmdb"`` for a folder holding ``data.mdb``; anything else is an error naming it."""
+    from samenav.sim.lmdb_store import LMDB_DATA, is_lmdb
+
+    if path.is_file():
+        return "hdf5"
+    if is_lmdb(path):
+        return "lmdb"
+    if path.is_dir():
+        raise FileNotFoundError(f"{path}: a folder without {LMDB_DATA}, so not an LMDB feature database")
+    raise FileNotFoundError(f"{path}: feature file not found")
+
+
+class _FileCache:
+    """Lazy, fork-aware handle on a feature file (HDF5 or LMDB) plus a bounded LRU cache of decoded entries."""
 
     def __init__(self, path: str | Path, cache_size: int) -> None:
         self.path = Path(path)
-        if not self.path.is_file():
-            raise FileNotFoundError(f"{self.path}: feature file not found")
+        self.format = feature_format(self.path)
         if cache_size < 0:
             raise ValueError(f"cache_size must be >= 0, got {cache_size}")
         self.cache_size = cache_size
-        self._file: h5py.File | None = None
+        self._file: Any = None
         self._pid = -1
         self._cache: OrderedDict[str, Any] = OrderedDict()
 
     @property
-    def file(self) -> h5py.File:
+    def file(self) -> Any:
+        """The open ``h5py.File``, or for LMDB an ``LMDBFile`` (a mapping key -> decoded value)."""
         if self._file is None or self._pid != os.getpid():
             # after fork the parent's handle is not ours to use (nor to close): open a fresh one
             # (cached arrays stay valid: they are plain read-only copies)
-            self._file = h5py.File(self.path, "r")
+            if self.format == "lmdb":
+                from samenav.sim.lmdb_store import LMDBFile
+
+                self._file = LMDBFile(self.path)
+            else:
+                self._file = h5py.File(self.path, "r")
             self._pid = os.getpid()
         return self._file
 
@@ -71,14 +94,14 @@ class _HDF5Cache:
             key = f"{key[0]}_{key[1]}"
         return isinstance(key, str) and key in self.file
 
-    def __enter__(self) -> _HDF5Cache:
+    def __enter__(self) -> _FileCache:
         return self
 
     def __exit__(self, *exc: object) -> None:
         self.close()
 
 
-class FeatureStore(_HDF5Cache):
+class FeatureStore(_FileCache):
     """View features: ``store[scan, vp]`` -> read-only (36, D) float32, the first ``dim`` columns of the dataset.
 
     Files that append classifier logits to the feature (768 + 1000) are sliced to ``dim``; ``dim=None`` keeps all.
@@ -96,11 +119,15 @@ class FeatureStore(_HDF5Cache):
         if key not in self.file:
             raise KeyError(f"{self.path}: no view features for key '{key}'")
         data = self.file[key]
+        if not hasattr(data, "ndim"):  # an LMDB value that is not an array
+            raise ValueError(f"{self.path}: key '{key}' holds a {type(data).__name__}, expected a msgpack-numpy "
+                             f"array ({NUM_VIEWS}, D)")
         if data.ndim != 2 or data.shape[0] != NUM_VIEWS:
             raise ValueError(f"{self.path}: key '{key}' has shape {data.shape}, expected ({NUM_VIEWS}, D)")
         if self.dim is not None and data.shape[1] < self.dim:
             raise ValueError(f"{self.path}: key '{key}' has {data.shape[1]} columns, fewer than dim={self.dim}")
-        feats = np.asarray(data[:, : self.dim] if self.dim is not None else data[()], dtype=np.float32)
+        # a copy (not a view of a decoded LMDB value, whose unused columns would stay in the cache)
+        feats = np.ascontiguousarray(data[:, : self.dim] if self.dim is not None else data[()], dtype=np.float32)
         feats.setflags(write=False)
         return feats
 
@@ -135,12 +162,14 @@ class ObjectFeatures:
         return angle_feature(h, e, size)
 
 
-class ObjectStore(_HDF5Cache):
+class ObjectStore(_FileCache):
     """REVERIE / SOON object features: ``store[scan, vp]`` -> ObjectFeatures (empty where the key is absent).
 
-    Each dataset is (N, D) with attributes ``directions`` (N, 2), ``obj_ids`` and either ``sizes`` (N, 2: w, h,
-    REVERIE, 640x480 images) or ``bboxes`` (N, 4: x1, y1, x2, y2, SOON, 600x600). ``max_objects`` defaults to the
-    papers' caps: 20 for REVERIE-style files, 100 for SOON-style ones.
+    HDF5 (DUET): each dataset is (N, D) with attributes ``directions`` (N, 2), ``obj_ids`` and either ``sizes``
+    (N, 2: w, h, REVERIE, 640x480 images) or ``bboxes`` (N, 4: x1, y1, x2, y2, SOON, 600x600). LMDB (the SAME
+    release): a record ``fts``, ``obj_ids`` and ``centers`` + ``bboxes`` (x, y, w, h, 640x480) or ``2d_centers`` +
+    ``xyxy_bboxes`` (224x224), as ``samenav.sim.lmdb_store`` describes. Either way the box feature is [h/H, w/W,
+    area]. ``max_objects`` defaults to the papers' caps: 20 for REVERIE-style files, 100 for SOON-style ones.
     """
 
     REVERIE_MAX, SOON_MAX = 20, 100
@@ -160,38 +189,65 @@ class ObjectStore(_HDF5Cache):
     def feature_dim(self) -> int:
         if self.dim is None:
             first = next(iter(self.file.values()), None)
+            if isinstance(first, Mapping):  # an LMDB record
+                first = first.get("fts")
             self.dim = 0 if first is None else int(first.shape[1])
         return self.dim
 
     def _load(self, key: str) -> ObjectFeatures:
         if key not in self.file:
             return self._freeze(np.zeros((0, self.feature_dim), np.float32), np.zeros((0, 2)), np.zeros((0, 3)), ())
-        data, attrs = self.file[key], self.file[key].attrs
         where = f"{self.path}: key '{key}'"
+        if self.format == "lmdb":
+            data, directions, ids, box_h, box_w, cap = self._lmdb_record(self.file[key], where)
+        else:
+            data, directions, ids, box_h, box_w, cap = self._hdf5_record(self.file[key], where)
+        k = min(len(data), cap if self.max_objects is None else self.max_objects)
+        dim = self.dim if self.dim is not None else data.shape[1]
+        if data.shape[1] < dim:
+            raise ValueError(f"{where}: has {data.shape[1]} columns, fewer than dim={dim}")
+        feats = np.ascontiguousarray(data[:k, :dim], dtype=np.float32)
+        directions = np.asarray(directions, dtype=np.float64).reshape(-1, 2)[:k]
+        boxes = np.stack([box_h, box_w, box_h * box_w], axis=-1)[:k]
+        ids = tuple(x.decode() if isinstance(x, bytes) else str(x) for x in np.asarray(ids).ravel()[:k])
+        if not (len(directions) == len(boxes) == len(ids) == k):
+            raise ValueError(f"{where}: attributes list fewer objects than the {len(data)} feature rows")
+        return self._freeze(feats, directions, boxes, ids)
+
+    def _hdf5_record(self, data: Any, where: str) -> tuple[Any, Any, Any, np.ndarray, np.ndarray, int]:
+        """(features, directions, ids, box h, box w, cap) of a DUET dataset and its attributes."""
+        attrs = data.attrs
         for name in ("directions", "obj_ids"):
             if name not in attrs:
                 raise KeyError(f"{where}: missing attribute '{name}'")
         if "sizes" in attrs:  # REVERIE: (w, h) in a 640x480 image
             w, h = np.asarray(attrs["sizes"], dtype=np.float64).reshape(-1, 2).T
-            box_h, box_w = h / IMAGE_HEIGHT, w / IMAGE_WIDTH
-            cap = self.REVERIE_MAX
-        elif "bboxes" in attrs:  # SOON: (x1, y1, x2, y2) in a 600x600 image
+            return data, attrs["directions"], attrs["obj_ids"], h / IMAGE_HEIGHT, w / IMAGE_WIDTH, self.REVERIE_MAX
+        if "bboxes" in attrs:  # SOON: (x1, y1, x2, y2) in a 600x600 image
             x1, y1, x2, y2 = np.asarray(attrs["bboxes"], dtype=np.float64).reshape(-1, 4).T
-            box_h, box_w = (y2 - y1) / 600, (x2 - x1) / 600
-            cap = self.SOON_MAX
-        else:
-            raise KeyError(f"{where}: needs attribute 'sizes' (REVERIE) or 'bboxes' (SOON)")
-        k = min(len(data), cap if self.max_objects is None else self.max_objects)
-        dim = self.dim if self.dim is not None else data.shape[1]
-        if data.shape[1] < dim:
-            raise ValueError(f"{where}: has {data.shape[1]} columns, fewer than dim={dim}")
-        feats = np.asarray(data[:k, :dim], dtype=np.float32)
-        directions = np.asarray(attrs["directions"], dtype=np.float64).reshape(-1, 2)[:k]
-        boxes = np.stack([box_h, box_w, box_h * box_w], axis=-1)[:k]
-        ids = tuple(x.decode() if isinstance(x, bytes) else str(x) for x in np.asarray(attrs["obj_ids"]).ravel()[:k])
-        if not (len(directions) == len(boxes) == len(ids) == k):
-            raise ValueError(f"{where}: attributes list fewer objects than the {len(data)} feature rows")
-        return self._freeze(feats, directions, boxes, ids)
+            return data, attrs["directions"], attrs["obj_ids"], (y2 - y1) / 600, (x2 - x1) / 600, self.SOON_MAX
+        raise KeyError(f"{where}: needs attribute 'sizes' (REVERIE) or 'bboxes' (SOON)")
+
+    def _lmdb_record(self, record: Any, where: str) -> tuple[Any, Any, Any, np.ndarray, np.ndarray, int]:
+        """The same from a SAME release record (a msgpack map), REVERIE- or SOON-style by its fields."""
+        if not isinstance(record, Mapping):
+            raise ValueError(f"{where}: holds a {type(record).__name__}, expected a map with 'fts', 'obj_ids' and "
+                             "'centers' + 'bboxes' (REVERIE) or '2d_centers' + 'xyxy_bboxes' (SOON)")
+        for name in ("fts", "obj_ids"):
+            if name not in record:
+                raise KeyError(f"{where}: missing field '{name}'")
+        data = record["fts"]
+        if not isinstance(data, np.ndarray) or data.ndim != 2:
+            raise ValueError(f"{where}: field 'fts' must be a msgpack-numpy array (N, D), got {type(data).__name__}")
+        if "centers" in record and "bboxes" in record:  # REVERIE: (x, y, w, h) in a 640x480 image
+            _, _, w, h = np.asarray(record["bboxes"], dtype=np.float64).reshape(-1, 4).T
+            return data, record["centers"], record["obj_ids"], h / IMAGE_HEIGHT, w / IMAGE_WIDTH, self.REVERIE_MAX
+        if "2d_centers" in record and "xyxy_bboxes" in record:  # SOON: (x1, y1, x2, y2) in a 224x224 image
+            x1, y1, x2, y2 = np.asarray(record["xyxy_bboxes"], dtype=np.float64).reshape(-1, 4).T
+            size = LMDB_SOON_IMAGE
+            return data, record["2d_centers"], record["obj_ids"], (y2 - y1) / size, (x2 - x1) / size, self.SOON_MAX
+        raise KeyError(f"{where}: needs fields 'centers' + 'bboxes' (REVERIE) or '2d_centers' + 'xyxy_bboxes' "
+                       f"(SOON); it has {', '.join(map(str, record))}")
 
     @staticmethod
     def _freeze(feats: np.ndarray, directions: np.ndarray, boxes: np.ndarray, ids: tuple[str, ...]) -> ObjectFeatures:
