@@ -1,4 +1,4 @@
-# python -m samenav.sim.continuous.train_waypoints — the learned candidate waypoint predictor (docs/continuous.md).
+# python -m samenav.train.waypoints — the learned candidate waypoint predictor (docs/continuous.md).
 # Every key is a Hydra override: world.preset=small, max_steps=2000, model.channels=96, evaluate.r2r_ce=false.
 defaults:
   - paths: default
@@ -43,4 +43,4 @@ evaluate:
   max_episodes: 48
 hydra:
   help:
-    app_name: python -m samenav.sim.continuous.train_waypoints
+    app_name: python -m samenav.train.waypoints

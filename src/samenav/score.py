@@ -77,9 +77,10 @@ def score(args: argparse.Namespace) -> dict[str, float]:
             preds, form = match_rxr_ids(preds, episodes)
             print(f"{args.task}: predictions keyed by {RXR_KEY_FORMS[form]}", file=sys.stderr)
         if spec.continuous:  # low-level paths in the continuous world (a generated data root)
-            from samenav.sim.continuous import ContinuousWorld, evaluate_continuous
+            from samenav.metrics.continuous import evaluate_continuous
+            from samenav.world.source import continuous_world
 
-            return evaluate_continuous(episodes, preds, ContinuousWorld(args.data_dir, graphs))
+            return evaluate_continuous(episodes, preds, continuous_world(args.data_dir, graphs))
         return evaluate(
             args.task, episodes, preds, graphs, spl_length=args.spl_length, soon_wrap_heading=not args.soon_raw_polygon
         )

@@ -15,6 +15,7 @@ import torch
 from samenav.data.episode import Episode
 from samenav.data.layout import DataLayout
 from samenav.data.readers import read_episodes
+from samenav.metrics.continuous import evaluate_continuous, score_path
 from samenav.metrics.evaluate import SubmissionError
 from samenav.sim.continuous import (
     FORWARD,
@@ -29,11 +30,9 @@ from samenav.sim.continuous import (
     HouseSpace,
     WaypointConfig,
     add_positions,
-    evaluate_continuous,
     go_to,
     heatmap,
     predict_waypoints,
-    score_path,
     to_habitat,
 )
 from samenav.sim.continuous.oracle import follow_reference
@@ -41,8 +40,9 @@ from samenav.sim.continuous.space import segment_distances
 from samenav.sim.env import Candidate, Observation
 from samenav.sim.features import FeatureStore
 from samenav.sim.graph import Connectivity
-from samenav.world.geometry import segments_cross
+from samenav.sim.walls import segments_cross
 from samenav.world.house import House, Room
+from samenav.world.source import continuous_world
 
 # --- a hand-made house -----------------------------------------------------------------------------------------
 # Two identical floors 3 m apart: room A (0..3 x 0..4) and a stair room S (3..6 x 0..4), a door in the wall x = 3
@@ -221,7 +221,7 @@ def test_metrics_of_hand_made_paths(box: HouseSpace) -> None:
 def ce(tiny_world: Path) -> tuple[DataLayout, Connectivity, ContinuousWorld, FeatureStore]:
     layout = DataLayout(tiny_world)
     graphs = Connectivity.load(layout.connectivity)
-    return layout, graphs, ContinuousWorld(tiny_world, graphs), FeatureStore(layout.path("view_features"))
+    return layout, graphs, continuous_world(tiny_world, graphs), FeatureStore(layout.path("view_features"))
 
 
 def ce_episodes(ce, splits: tuple[str, ...] = ("val_seen", "val_unseen")) -> list[Episode]:
@@ -329,7 +329,7 @@ def test_discrete_policy_runs_zero_shot(ce) -> None:
 def test_bad_input_is_named(ce, tmp_path: Path) -> None:
     _, _, world, views = ce
     with pytest.raises(FileNotFoundError, match=r"world\.json.*generated world"):
-        ContinuousWorld(tmp_path)
+        continuous_world(tmp_path)
     ep = ce_episodes(ce)[0]
     with pytest.raises(KeyError, match="start_position"):
         world.start_state(Episode(task="r2r_ce", instr_id="x", scan=ep.scan, start_vp="", heading=0.0,

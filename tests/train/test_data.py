@@ -86,9 +86,9 @@ def test_a_user_data_root_is_never_generated_into(tmp_path):
 
 
 def test_a_world_from_an_older_preset_is_an_error_not_reused(tiny_world: Path, tmp_path: Path) -> None:
-    from samenav.data.datamodule import ensure_world
     from samenav.errors import DataNotFoundError
     from samenav.world import generate
+    from samenav.world.source import ensure_world
 
     assert ensure_world(tiny_world, "tiny", 0) == tiny_world  # up to date: reused as it is
     with pytest.raises(DataNotFoundError, match=r"world.json: .*different 'tiny' preset or seed \(differs in seed\)"):

@@ -119,7 +119,7 @@ def test_preds_of_another_split_or_world_are_refused(tiny_world: Path, tmp_path:
 
 def test_a_continuous_trace_is_drawn_point_by_point_and_a_foreign_one_is_refused(tiny_world: Path) -> None:
     from samenav.data.readers import read_episodes
-    from samenav.sim.continuous.world import to_habitat
+    from samenav.sim.coords import to_habitat
     from samenav.world.plot import check_trace
 
     layout = DataLayout(tiny_world)

@@ -9,19 +9,19 @@ process, so nothing holding a file handle is ever pickled or forked.
 
 Dataloaders only move lists of ``Episode`` objects (cheap, no I/O), so ``num_workers`` may be anything; the rollouts
 read features in the training process.
+
+The procedural world is a data source one layer up (``samenav.world``), so it is handed in, never imported: a
+``WorldSource`` (the commands pass ``samenav.world.source.ProceduralWorld()``) generates a missing embedded world
+and rebuilds a generated world's houses for the continuous tasks.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import json
 import logging
-import os
-import shutil
-import tempfile
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import lightning as L
 import numpy as np
@@ -39,11 +39,32 @@ log = logging.getLogger(__name__)
 EVAL_ONLY_TASKS = CONTINUOUS_TASKS
 
 
-class NavResources:
-    """The world the agent acts in: ``Connectivity``, view/object feature stores and the batched env."""
+class WorldSource(Protocol):
+    """What a generated data source gives the datamodule (``samenav.world.source.ProceduralWorld`` is one)."""
 
-    def __init__(self, layout: DataLayout, *, angle_feat_size: int = 4, cache_size: int = 4096) -> None:
+    def ensure(self, root: Path, preset: str, seed: int, layout: DataLayout) -> Path:
+        """Generate the world ``preset`` / ``seed`` into ``root`` in ``layout`` unless it is there; return ``root``."""
+        ...
+
+    def continuous_available(self, root: Path, files: Iterable[Path]) -> bool:
+        """Whether ``root``'s houses can be rebuilt and it holds any of a continuous task's ``files``."""
+        ...
+
+    def continuous(self, root: Path, graphs: Mapping[str, Any]) -> Any:
+        """The ``sim.continuous.ContinuousWorld`` of ``root``: its houses, checked against ``graphs``."""
+        ...
+
+
+class NavResources:
+    """The world the agent acts in: ``Connectivity``, view/object feature stores and the batched env.
+
+    ``world``: the source that rebuilds a generated world's houses for the continuous tasks (None: none here).
+    """
+
+    def __init__(self, layout: DataLayout, *, angle_feat_size: int = 4, cache_size: int = 4096,
+                 world: WorldSource | None = None) -> None:  # fmt: skip
         self.layout = layout
+        self.world = world
         self.angle_feat_size = angle_feat_size
         self.cache_size = cache_size
         self._graphs: Any = None
@@ -57,9 +78,12 @@ class NavResources:
     def continuous_world(self) -> Any:
         """House geometry of the continuous tasks (R2R-CE), rebuilt from a generated world's ``world.json``."""
         if self._continuous is None:
-            from samenav.sim.continuous import ContinuousWorld
+            if self.world is None:
+                from samenav.errors import ConfigError
 
-            self._continuous = ContinuousWorld(self.layout.root, self.graphs)
+                raise ConfigError(f"{self.layout.root}: the continuous tasks need a world source that rebuilds its "
+                                  "houses (NavDataModule(world=samenav.world.source.ProceduralWorld()))")  # fmt: skip
+            self._continuous = self.world.continuous(self.layout.root, self.graphs)
         return self._continuous
 
     @property
@@ -141,58 +165,6 @@ def subsample(episodes: Sequence[Episode], n: int | None, seed: int) -> list[Epi
     return [episodes[i] for i in keep]
 
 
-def ensure_world(root: Path, preset: str, seed: int, layout: DataLayout | None = None) -> Path:
-    """Generate the procedural world into ``root`` unless it is already there.
-
-    Generation goes to a sibling temporary folder that is renamed into place, so concurrent launches (several
-    ranks, a sweep) never see or produce a half-written world; the loser of a race discards its copy. A world
-    generated from an older version of the preset is an error, never silently reused (nor silently replaced: runs
-    may point at it). ``layout`` names the files the world is written as (default: samenav's own); a world written
-    in another layout is an error too.
-    """
-    layout = resolve_layout(root, layout)
-    from samenav.world.build import MANIFEST
-
-    if (root / MANIFEST).is_file() or (root / layout.connectivity_dir).is_dir():
-        from samenav.errors import DataNotFoundError
-        from samenav.world.build import read_manifest, stale_keys
-
-        if not (root / MANIFEST).is_file():
-            return root  # a data folder the user put there: the data check names what it lacks
-        if keys := stale_keys(root, preset, seed):
-            raise DataNotFoundError(
-                f"{root / MANIFEST}: this world was generated from a different '{preset}' preset or seed (differs "
-                f"in {', '.join(keys[:8])}); move it away to regenerate it, or set data.world_dir=<new folder>"
-            )
-        written = read_manifest(root).get("layout") or DataLayout(root).config()  # worlds from before layouts
-        wanted = json.loads(json.dumps(layout.config()))
-        if (diff := sorted(k for k in set(written) | set(wanted) if written.get(k) != wanted.get(k))):
-            raise DataNotFoundError(
-                f"{root / MANIFEST}: this world was written in layout '{written.get('name')}' (differs from "
-                f"data.layout '{layout.name}' in {', '.join(diff)}); set data.world_dir=<new folder> to generate "
-                "one in this layout"
-            )
-        return root
-    from samenav.world import generate
-
-    root.parent.mkdir(parents=True, exist_ok=True)
-    log.info("generating the %s world (seed %d) into %s", preset, seed, root)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{root.name}.", dir=root.parent))
-    try:
-        out = Path(generate(preset, tmp, seed=seed, layout=layout.config()))
-        if out.resolve() != tmp.resolve():
-            raise RuntimeError(f"samenav.world.generate wrote to {out}, expected {tmp}")
-        try:
-            os.rename(tmp, root)
-        except OSError:
-            if not (root / layout.connectivity_dir).is_dir():
-                raise
-    finally:
-        if tmp.exists():
-            shutil.rmtree(tmp, ignore_errors=True)
-    return root
-
-
 class NavDataModule(L.LightningDataModule):
     """Episodes per task and split, the multi-task training schedule and validation loaders.
 
@@ -204,6 +176,8 @@ class NavDataModule(L.LightningDataModule):
             validation splits.
         world_dir: where the embedded world ``world_preset`` / ``world_seed`` lives; generated on first use.
         generate: generate the world into the data folder when it is missing; default: only for the embedded world.
+        world: the ``WorldSource`` that generates the world and rebuilds its houses for the continuous tasks (the
+            commands pass ``samenav.world.source.ProceduralWorld()``); None = no generation, no continuous tasks.
         val_splits: splits validated during training (``val_seen``, ``val_unseen``).
         eval_splits: splits of the final evaluation (``test`` adds submission files).
         batch_size: per-rank training batch; the global batch is ``batch_size * world_size``.
@@ -237,6 +211,7 @@ class NavDataModule(L.LightningDataModule):
         angle_feat_size: int = 4,
         feature_cache_size: int = 4096,
         layout: Mapping[str, str] | None = None,
+        world: WorldSource | None = None,
     ) -> None:
         super().__init__()
         if root is None and world_dir is None:
@@ -254,13 +229,15 @@ class NavDataModule(L.LightningDataModule):
         # the embedded world is generated on first use; a user's own data root never is
         self.generate = root is None if generate is None else bool(generate)
         self.world_preset, self.world_seed = world_preset, int(world_seed)
+        self.world = world
         try:
             self.layout = resolve_layout(self.root, layout)
         except ValueError as err:
             from samenav.errors import ConfigError
 
             raise ConfigError(str(err)) from None
-        self.resources = NavResources(self.layout, angle_feat_size=angle_feat_size, cache_size=feature_cache_size)
+        self.resources = NavResources(self.layout, angle_feat_size=angle_feat_size, cache_size=feature_cache_size,
+                                      world=world)  # fmt: skip
         self.validate_config()
         self.train_episodes: dict[str, list[Episode]] = {}
         self.val_sets: list[tuple[str, str, list[Episode]]] = []
@@ -298,15 +275,23 @@ class NavDataModule(L.LightningDataModule):
     @property
     def eval_tasks(self) -> list[str]:
         """Validation tasks that can be evaluated here: R2R-CE (continuous) only on a generated world, whose house
-        geometry the continuous environment rebuilds; on a real data root it is skipped with a warning."""
-        from samenav.sim.continuous import continuous_available
+        geometry the continuous environment rebuilds; on a real data root (or with no ``world`` source) it is
+        skipped with a warning."""
+        world = self.world
 
-        skipped = [t for t in self.val_tasks if t in EVAL_ONLY_TASKS and not continuous_available(
-                   self.root, [self.layout.annotations(t, s) for s in self.layout.task_splits(t)])]  # fmt: skip
+        def available(task: str) -> bool:
+            files = [self.layout.annotations(task, s) for s in self.layout.task_splits(task)]
+            return world is not None and world.continuous_available(self.root, files)
+
+        skipped = [t for t in self.val_tasks if t in EVAL_ONLY_TASKS and not available(t)]
         if skipped and not getattr(self, "_warned_eval_only", False):
-            log.warning("skipping %s: the continuous environment needs a generated world (world.json) holding the "
-                        "task's files in %s (a world generated before the task existed: move it away to regenerate "
-                        "it)", ", ".join(skipped), self.root)  # fmt: skip
+            if world is None:
+                log.warning("skipping %s: no world source was given to rebuild the houses of %s (the commands pass "
+                            "samenav.world.source.ProceduralWorld())", ", ".join(skipped), self.root)  # fmt: skip
+            else:
+                log.warning("skipping %s: the continuous environment needs a generated world (world.json) holding "
+                            "the task's files in %s (a world generated before the task existed: move it away to "
+                            "regenerate it)", ", ".join(skipped), self.root)  # fmt: skip
             self._warned_eval_only = True
         return [t for t in self.val_tasks if t not in skipped]
 
@@ -316,10 +301,13 @@ class NavDataModule(L.LightningDataModule):
 
     def ensure_data(self) -> Path:
         """Generate the embedded world if asked to; otherwise insist that ``root`` exists."""
-        from samenav.errors import DataNotFoundError
+        from samenav.errors import ConfigError, DataNotFoundError
 
         if self.generate:
-            return ensure_world(self.root, self.world_preset, self.world_seed, self.layout)
+            if self.world is None:
+                raise ConfigError(f"data: {self.root} is to be generated but no world source was given "
+                                  "(NavDataModule(world=samenav.world.source.ProceduralWorld()))")  # fmt: skip
+            return self.world.ensure(self.root, self.world_preset, self.world_seed, self.layout)
         if not self.root.is_dir():
             raise DataNotFoundError(f"data root {self.root} does not exist (set data.root=... to a DUET-style data "
                                     "folder, or leave it unset to use the generated world)")
@@ -454,9 +442,9 @@ __all__ = [
     "TRAIN_ONLY_TASKS",
     "NavDataModule",
     "NavResources",
+    "WorldSource",
     "blind_episode",
     "default_val_tasks",
-    "ensure_world",
     "subsample",
     "task_ratios",
 ]

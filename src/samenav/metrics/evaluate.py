@@ -12,7 +12,10 @@ Per task (keys of the returned dict; rates in percent, lengths and errors in met
   release computes it: the distance to the end of the reference ("trusted") path.
 - ``objnav``: tl, ne, sr, osr, spl, ndtw, sdtw, cls (goal = nearest goal viewpoint; nDTW/CLS against the demo path).
 
-plus ``num_episodes`` and ``missing``. Each task names its scorer (``TaskSpec.metrics``: a key of :data:`SCORERS`;
+plus ``num_episodes`` and ``missing``. The continuous tasks (``TaskSpec.metrics = "continuous"``) are scored in
+free space by ``samenav.metrics.continuous``: R2R-CE with tl, ne, sr, osr, spl, ndtw, sdtw, ObjectNav-CE by
+Habitat's ObjectNav rule with tl, ne, sr, osr, spl, soft_spl (``continuous_rule``). :func:`metric_keys` gives any
+scored task's keys in print order. Each task names its scorer (``TaskSpec.metrics``: a key of :data:`SCORERS`;
 r2r and rxr_en share ``path``) and its SPL convention (``TaskSpec.spl_length``): L is the reference path length for
 r2r / rxr_en / reverie / objnav (DUET) and d(start, goal) for soon / cvdn (their evaluations); ``spl_length`` forces
 one convention everywhere ("shortest" is the official R2R definition).
@@ -35,19 +38,23 @@ from samenav.episode import Episode
 from samenav.metrics import navigation as nav
 from samenav.sim.env import TrajectoryError, validate_trajectory
 from samenav.sim.graph import NavGraph
-from samenav.tasks import TaskTable, get_task
+from samenav.tasks import TaskSpec, TaskTable, get_task
 
 __all__ = [
+    "CONTINUOUS_METRIC_KEYS",
     "DEFAULT_SPL_LENGTH",
     "METRIC_KEYS",
+    "OBJECTNAV_METRIC_KEYS",
     "RATE_KEYS",
     "SCORERS",
     "Prediction",
     "Scorer",
     "SubmissionError",
     "aggregate",
+    "continuous_rule",
     "evaluate",
     "match_rxr_ids",
+    "metric_keys",
     "parse_predictions",
     "score_episode",
     "score_predictions",
@@ -328,7 +335,7 @@ class Scorer:
     fn: Callable[..., dict[str, float]]
 
 
-# The scorers a TaskSpec.metrics names (the continuous tasks' scorer lives in samenav.sim.continuous): path (R2R,
+# The scorers a TaskSpec.metrics names (the continuous tasks' rules live in samenav.metrics.continuous): path (R2R,
 # RxR: the reference end), grounding (REVERIE: any viewpoint seeing the object, plus RGS), detection (SOON: the bbox
 # viewpoints, plus the direction's detection), goal_progress (CVDN: end_panos, plus GP), object_goal (ObjectNav: any
 # goal instance's viewpoint or the demo's end).
@@ -348,6 +355,27 @@ def _scored(spec: Any) -> bool:
 # Views of the task registry: each scored task's metric keys and default SPL convention.
 METRIC_KEYS: Mapping[str, tuple[str, ...]] = TaskTable(lambda spec: SCORERS[spec.metrics].keys, _scored)
 DEFAULT_SPL_LENGTH: Mapping[str, SplLength] = TaskTable(lambda spec: spec.spl_length, _scored)
+
+
+# The continuous rules' keys (samenav.metrics.continuous): R2R-CE paths, Habitat's ObjectNav rule (with SoftSPL).
+CONTINUOUS_METRIC_KEYS: tuple[str, ...] = ("tl", "ne", "sr", "osr", "spl", "ndtw", "sdtw")
+OBJECTNAV_METRIC_KEYS: tuple[str, ...] = ("tl", "ne", "sr", "osr", "spl", "soft_spl")
+
+
+def continuous_rule(spec: TaskSpec) -> Literal["path", "objectnav"]:
+    """How episodes of ``spec`` are scored in continuous space: a continuous task whose goal is a set (ObjectNav-CE:
+    goal view points) by Habitat's ObjectNav rule; R2R-CE, and graph episodes run in continuous space, as paths."""
+    return "objectnav" if spec.continuous and spec.goal == "goal_set" else "path"
+
+
+def metric_keys(task: str | TaskSpec) -> tuple[str, ...]:
+    """The keys a task is scored with, in the order ``samenav.score`` prints them (the run report reads the same)."""
+    spec = get_task(task) if isinstance(task, str) else task
+    if spec.metrics in SCORERS:
+        return SCORERS[spec.metrics].keys
+    if spec.metrics == "continuous":
+        return OBJECTNAV_METRIC_KEYS if continuous_rule(spec) == "objectnav" else CONTINUOUS_METRIC_KEYS
+    raise ValueError(f"task {spec.name!r} is never scored (TaskSpec.metrics is {spec.metrics!r})")
 
 
 def scorer(task: str) -> Scorer:

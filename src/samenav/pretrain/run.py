@@ -46,6 +46,7 @@ from samenav.train.run import (
     run_in_folder,
     set_compute,
 )
+from samenav.world.source import ProceduralWorld
 
 log = logging.getLogger(__name__)
 
@@ -162,7 +163,7 @@ def pretrain(cfg: DictConfig) -> dict[str, Any]:
         return _summary(out)
 
     # everything that can be wrong with the input fails here, before a file is written
-    dm = instantiate_checked(cfg.data, "data", _convert_="all")
+    dm = instantiate_checked(cfg.data, "data", _convert_="all", world=ProceduralWorld())
     if not isinstance(dm, PretrainDataModule):
         raise ConfigError(f"data._target_ must build a PretrainDataModule, got {type(dm).__name__}")
     dm.ensure_data()

@@ -169,15 +169,14 @@ def training_sections(run_dir: Path, out: Path) -> tuple[Section, Section]:
 
 
 def metric_order(task: str) -> tuple[str, ...]:
-    """The task's metrics in the order ``samenav.score`` prints them."""
-    from samenav.metrics.evaluate import METRIC_KEYS
-    from samenav.sim.continuous.metrics import CONTINUOUS_METRIC_KEYS, OBJECTNAV_METRIC_KEYS
-    from samenav.tasks import GOAL_SET_TASKS
+    """The task's metrics in the order ``samenav.score`` prints them (``metric_keys``, the scoring's own list); none
+    for a task this install does not score (its columns then come in sorted order)."""
+    from samenav.metrics.evaluate import metric_keys
 
-    if task in METRIC_KEYS:
-        return tuple(METRIC_KEYS[task])
-    # a continuous task: goal view points are scored by Habitat's ObjectNav rule (with SoftSPL), paths as R2R-CE
-    return OBJECTNAV_METRIC_KEYS if task in GOAL_SET_TASKS else CONTINUOUS_METRIC_KEYS
+    try:
+        return metric_keys(task)
+    except ValueError:
+        return ()
 
 
 def metrics_section(metrics: Mapping[str, Any] | None, problem: str | None) -> Section:
@@ -255,7 +254,7 @@ def episodes_section(run_dir: Path, out: Path, config: Mapping[str, Any] | None,
     from samenav.data.readers import read_episodes
     from samenav.metrics.navigation import ERROR_MARGIN, distance_to_goal
     from samenav.sim.continuous import CONTINUOUS_TASKS
-    from samenav.sim.continuous.world import from_habitat
+    from samenav.sim.coords import from_habitat
     from samenav.sim.graph import Connectivity
     from samenav.world.build import MANIFEST, rebuild_house
     from samenav.world.plot import check_prediction, check_trace, figure, load_predictions, save

@@ -153,8 +153,8 @@ def score_split(
     given, receives one line per episode (:func:`samenav.train.results.episode_rows`); their means are the numbers.
     """
     from samenav.metrics import RATE_KEYS, aggregate, score_predictions
+    from samenav.metrics.continuous import evaluate_continuous
     from samenav.metrics.evaluate import scorer
-    from samenav.sim.continuous import evaluate_continuous
 
     predictions = list(predictions)
     if task in CONTINUOUS_TASKS:
@@ -182,7 +182,7 @@ def _continuous_episodes(split: str, task: str, episodes: Sequence[Episode], pre
                          world: Any) -> list[dict[str, Any]]:  # fmt: skip
     """Per-episode lines of a continuous task: each episode scored alone by the same evaluation (already in the
     units of ``metrics.json``)."""
-    from samenav.sim.continuous import evaluate_continuous
+    from samenav.metrics.continuous import evaluate_continuous
 
     by_id = {str(p.get("instr_id")): p for p in predictions}
     out = []

@@ -46,6 +46,7 @@ from samenav.train.lock import RunLock, claim_run_logs, drop_run_logs
 from samenav.train.module import NavLightningModule
 from samenav.train.results import RUN_KEY, atomic_write_json, mark_failed, provenance, read_metrics, write_metrics
 from samenav.train.schedule import check_optimization
+from samenav.world.source import ProceduralWorld
 
 log = logging.getLogger(__name__)
 
@@ -91,8 +92,9 @@ def instantiate_checked(node: Any, key: str, **kwargs: Any) -> Any:
 
 
 def build_datamodule(cfg: DictConfig) -> NavDataModule:
-    """The datamodule from ``cfg.data`` (its constructor validates task names, ratios, splits, batching)."""
-    dm = instantiate_checked(cfg.data, "data", _convert_="all")
+    """The datamodule from ``cfg.data`` (its constructor validates task names, ratios, splits, batching), given the
+    procedural world as its data source (generated on first use, houses rebuilt for the continuous tasks)."""
+    dm = instantiate_checked(cfg.data, "data", _convert_="all", world=ProceduralWorld())
     if not isinstance(dm, NavDataModule):
         raise ConfigError(f"data._target_ must build a NavDataModule, got {type(dm).__name__}")
     return dm

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from samenav.sim.walls import line_of_sight, ray_hit
 from samenav.world import catalog
 from samenav.world.config import CameraConfig
 from samenav.world.geometry import (
@@ -29,8 +30,6 @@ from samenav.world.geometry import (
     VIEW_HEADINGS,
     elevation_of,
     heading_of,
-    line_of_sight,
-    ray_hit,
     wrap,
 )
 from samenav.world.house import House, ObjectInstance

@@ -14,9 +14,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from samenav.sim.walls import line_of_sight
 from samenav.world import catalog
 from samenav.world.config import HouseConfig
-from samenav.world.geometry import line_of_sight
 
 MIN_ROOM = 2.6  # metres: smallest room side
 WALL_MARGIN = 0.4  # viewpoints stay this far from walls

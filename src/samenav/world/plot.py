@@ -111,7 +111,7 @@ START_TOLERANCE = 0.5  # metres between a continuous submission's first position
 def check_trace(path: Path, preds: Mapping[str, Mapping], episode: Episode) -> np.ndarray:
     """The low-level path of a continuous episode (R2R-CE: ``positions``, Habitat coordinates) as MatterSim
     (x, y, z) points, after the same checks as :func:`check_prediction`: the file's task and the episode's start."""
-    from samenav.sim.continuous.world import from_habitat
+    from samenav.sim.coords import from_habitat
 
     m = SUBMISSION_NAME.search(Path(path).name)
     if m and m["task"] != episode.task:

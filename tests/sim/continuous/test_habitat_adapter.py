@@ -17,7 +17,6 @@ import pytest
 
 from samenav.data.episode import Episode
 from samenav.data.readers import read_episodes
-from samenav.data.readers.r2r_ce import habitat_heading
 from samenav.sim.continuous import HouseSpace, from_habitat, to_habitat
 from samenav.sim.continuous.habitat import (
     HabitatNavEnv,
@@ -27,7 +26,7 @@ from samenav.sim.continuous.habitat import (
     habitat_pose,
     require_habitat_sim,
 )
-from samenav.world.episodes.r2r import habitat_rotation
+from samenav.sim.coords import habitat_heading, habitat_rotation
 from samenav.world.house import House, Room
 
 

@@ -16,13 +16,14 @@ import pytest
 from samenav.data.episode import Episode
 from samenav.data.layout import DataLayout
 from samenav.data.readers import read_episodes
-from samenav.sim.continuous import ContinuousNavEnv, ContinuousWorld, HouseSpace, evaluate_continuous, to_habitat
-from samenav.sim.continuous.metrics import OBJECTNAV_SUCCESS_DISTANCE, score_objectnav
+from samenav.metrics.continuous import OBJECTNAV_SUCCESS_DISTANCE, evaluate_continuous, score_objectnav
+from samenav.sim.continuous import ContinuousNavEnv, ContinuousWorld, HouseSpace, to_habitat
 from samenav.sim.continuous.oracle import follow_goal, random_waypoints
+from samenav.sim.coords import habitat_rotation
 from samenav.sim.features import FeatureStore
 from samenav.sim.graph import Connectivity
-from samenav.world.episodes.r2r import habitat_rotation
 from samenav.world.house import House, Room
+from samenav.world.source import ProceduralWorld, continuous_available, continuous_world
 
 # Room A 0..3 x 0..4 and room B 3..6 x 0..4, a door at x = 3, y in [1.5, 2.5]; the goal's view points are a few
 # points around (4.5, 2) in room B, the agent starts at (1, 2): the straight line y = 2 runs through the door.
@@ -140,7 +141,7 @@ def oce(tiny_world: Path):
     layout = DataLayout(tiny_world)
     graphs = Connectivity.load(layout.connectivity)
     eps = [e for s in ("val_seen", "val_unseen", "test") for e in read_episodes("objnav_ce", s, layout, graphs=graphs)]
-    return ContinuousWorld(tiny_world, graphs), FeatureStore(layout.path("view_features")), eps
+    return continuous_world(tiny_world, graphs), FeatureStore(layout.path("view_features")), eps
 
 
 def test_generated_episodes_follow_habitat_layout(tiny_world: Path, oce) -> None:
@@ -163,7 +164,6 @@ def test_generated_episodes_follow_habitat_layout(tiny_world: Path, oce) -> None
 
 def test_worlds_without_the_task_files_skip_it(tiny_world: Path, tmp_path: Path) -> None:
     from samenav.data.datamodule import NavDataModule
-    from samenav.sim.continuous import continuous_available
 
     def files(root: Path) -> list[Path]:
         return [DataLayout(root).annotations("objnav_ce", s) for s in ("train", "val_seen", "val_unseen", "test")]
@@ -174,8 +174,9 @@ def test_worlds_without_the_task_files_skip_it(tiny_world: Path, tmp_path: Path)
     assert continuous_available(tmp_path) and not continuous_available(tmp_path, files(tmp_path))
     assert not continuous_available(tmp_path / "nowhere")
     tasks = ["r2r", "r2r_ce", "objnav_ce"]
-    assert NavDataModule(tiny_world, ["r2r"], tasks).eval_tasks == tasks
-    assert NavDataModule(tmp_path, ["r2r"], tasks).eval_tasks == ["r2r", "r2r_ce"]  # skipped with a warning
+    assert NavDataModule(tiny_world, ["r2r"], tasks, world=ProceduralWorld()).eval_tasks == tasks
+    assert NavDataModule(tmp_path, ["r2r"], tasks, world=ProceduralWorld()).eval_tasks == ["r2r", "r2r_ce"]  # warned
+    assert NavDataModule(tiny_world, ["r2r"], tasks).eval_tasks == ["r2r"]  # no world source: no houses to rebuild
 
 
 def test_follower_reaches_goals_and_random_fails(oce) -> None:

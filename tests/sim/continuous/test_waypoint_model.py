@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 import torch
 
-from samenav.sim.continuous import ContinuousNavEnv, ContinuousWorld, HouseSpace, WaypointConfig
+from samenav.sim.continuous import ContinuousNavEnv, HouseSpace, WaypointConfig
 from samenav.sim.continuous.waypoint_model import (
     LearnedPredictor,
     ModelConfig,
@@ -127,7 +127,9 @@ def test_env_runs_on_the_learned_predictor(tiny_world: Path) -> None:
     views = FeatureStore(layout.path("view_features"))
     torch.manual_seed(0)
     predictor = LearnedPredictor(WaypointNet(ObservationSize.of(WaypointConfig(), views.feature_dim)))
-    env = ContinuousNavEnv(ContinuousWorld(tiny_world, graphs), views, predictor=predictor)
+    from samenav.world.source import continuous_world
+
+    env = ContinuousNavEnv(continuous_world(tiny_world, graphs), views, predictor=predictor)
     eps = read_episodes("r2r_ce", "val_unseen", layout, graphs=graphs)[:2]
     obs = env.reset(eps)
     assert all(1 <= len(o.candidates) <= 5 for o in obs)
@@ -139,7 +141,7 @@ def test_env_runs_on_the_learned_predictor(tiny_world: Path) -> None:
 def test_train_waypoints_command(tmp_path: Path, tiny_world: Path) -> None:
     """A few steps on the tiny world: the run folder gets the weights, a CSV log and the comparison."""
     run = tmp_path / "run"
-    cmd = [sys.executable, "-m", "samenav.sim.continuous.train_waypoints", f"world.dir={tiny_world}", "max_steps=3",
+    cmd = [sys.executable, "-m", "samenav.train.waypoints", f"world.dir={tiny_world}", "max_steps=3",
            "samples.jitter_per_viewpoint=0", "evaluate.max_episodes=4", "trainer.log_every_n_steps=1",
            f"hydra.run.dir={run}"]  # fmt: skip
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600)

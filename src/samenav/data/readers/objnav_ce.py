@@ -28,7 +28,8 @@ import numpy as np
 from samenav.data.episode import Episode
 from samenav.data.readers._base import DICT, FLOAT, ID, STR, Context, Record, load_json, nearest_goal_path
 from samenav.data.readers.objnav import scan_of_scene
-from samenav.data.readers.r2r_ce import _floor_points, _snap, _vec, habitat_heading
+from samenav.data.readers.r2r_ce import _floor_points, _snap, _vec
+from samenav.sim.coords import habitat_heading
 from samenav.sim.graph import NavGraph
 
 __all__ = ["goals_key", "read_objnav_ce"]

@@ -16,7 +16,6 @@ The heading converts the Habitat yaw (counter-clockwise about +y, 0 facing -z) t
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 from typing import Any
 
@@ -25,13 +24,8 @@ import numpy as np
 from samenav.data.episode import Episode
 from samenav.data.readers._base import FLOAT, FLOATS, ID, STR, Context, Record, list_of, load_json
 from samenav.data.readers.objnav import scan_of_scene
+from samenav.sim.coords import habitat_heading
 from samenav.sim.graph import NavGraph
-
-
-def habitat_heading(rotation: list[float]) -> float:
-    """MatterSim heading of a Habitat agent rotation (a yaw about +y), in [0, 2 pi)."""
-    _, qy, _, qw = rotation
-    return (-2.0 * math.atan2(qy, qw)) % (2.0 * math.pi)
 
 
 def _floor_points(graph: Any) -> tuple[tuple[str, ...], np.ndarray]:

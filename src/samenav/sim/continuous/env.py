@@ -35,7 +35,8 @@ from samenav.sim import geometry as geo
 from samenav.sim.continuous.controller import go_to
 from samenav.sim.continuous.space import AgentState, HouseSpace
 from samenav.sim.continuous.waypoints import RayCastPredictor, WaypointConfig
-from samenav.sim.continuous.world import ContinuousWorld, to_habitat
+from samenav.sim.continuous.world import ContinuousWorld
+from samenav.sim.coords import to_habitat
 from samenav.sim.env import Candidate, Observation
 from samenav.sim.features import FeatureStore
 

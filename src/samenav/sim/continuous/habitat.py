@@ -18,9 +18,9 @@ user with habitat-sim and MP3D scenes gets:
   ``agent.rollout`` runs as on R2R-CE. Use the learned predictor (``waypoint_model.LearnedPredictor``) or the
   ray-cast one, which reads the navmesh clearance.
 
-Coordinates: Habitat is y up with -z forward, MatterSim / samenav z up (``world.from_habitat`` / ``to_habitat``);
-a Habitat yaw quaternion is a MatterSim heading by ``readers.r2r_ce.habitat_heading`` and back by
-``world.episodes.r2r.habitat_rotation``. Episode files (R2R-CE, ObjectNav ``json.gz``) are read by the task
+Coordinates: Habitat is y up with -z forward, MatterSim / samenav z up (``sim.coords.from_habitat`` /
+``to_habitat``); a Habitat yaw quaternion is a MatterSim heading by ``sim.coords.habitat_heading`` and back by
+``sim.coords.habitat_rotation``. Episode files (R2R-CE, ObjectNav ``json.gz``) are read by the task
 readers (``read_episodes("r2r_ce" | "objnav_ce", ..., annotations=path)``). Scoring on real scenes needs Habitat's
 geodesic distances (habitat-lab's ``Success`` / ``SPL`` on the written ``positions``); ``HabitatWorld.grid``
 says so instead of scoring on a grid it does not have.
@@ -45,7 +45,8 @@ from samenav.sim.continuous.space import (
     TURN_RIGHT,
     AgentState,
 )
-from samenav.sim.continuous.world import ContinuousWorld, from_habitat
+from samenav.sim.continuous.world import ContinuousWorld
+from samenav.sim.coords import from_habitat, habitat_heading, habitat_rotation, to_habitat
 
 __all__ = [
     "HabitatNavEnv",
@@ -80,8 +81,6 @@ def require_habitat_sim() -> Any:
 
 def habitat_pose(position: Any, rotation: Any) -> tuple[float, float, float, float]:
     """Habitat position (x, y_up, z) and rotation quaternion (x, y, z, w) -> MatterSim (x, y, z_up, heading)."""
-    from samenav.data.readers.r2r_ce import habitat_heading
-
     x, y, z = from_habitat(position)
     return float(x), float(y), float(z), habitat_heading(list(rotation))
 
@@ -89,9 +88,6 @@ def habitat_pose(position: Any, rotation: Any) -> tuple[float, float, float, flo
 def agent_pose(x: float, y: float, z: float, heading: float) -> tuple[list[float], list[float]]:
     """MatterSim (x, y, z_up, heading) -> Habitat position and (x, y, z, w) rotation: the inverse of
     :func:`habitat_pose`."""
-    from samenav.sim.continuous.world import to_habitat
-    from samenav.world.episodes.r2r import habitat_rotation
-
     return to_habitat((x, y, z)), habitat_rotation(heading)
 
 
@@ -190,7 +186,7 @@ class HabitatWorld(ContinuousWorld):
     def __init__(self, make_sim: Callable[[str], Any], *, agent_radius: float = 0.1,
                  camera_height: float = CAMERA_HEIGHT) -> None:  # fmt: skip
         require_habitat_sim()
-        self.root, self.graphs, self.grid_cell = None, None, 0.1
+        self.root, self.houses, self.graphs, self.grid_cell = None, None, None, 0.1
         self.agent_radius = agent_radius
         self.camera_height = camera_height
         self.make_sim = make_sim

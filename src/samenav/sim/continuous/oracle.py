@@ -1,7 +1,7 @@
 """Policy-free drivers of the continuous env. The privileged reference follower picks, among the offered waypoints,
 the one nearest (geodesically) to the next reference-path point, so what limits it is only the waypoint predictor,
 the controller and the stairs; the random control picks uniformly. Used by the tests (the follower must mostly
-succeed, the random choice must not), the benchmark and the predictor comparison of ``train_waypoints``.
+succeed, the random choice must not), the benchmark and the predictor comparison of ``samenav.train.waypoints``.
 """
 
 from __future__ import annotations
@@ -106,11 +106,9 @@ def follow_goal(
     """The privileged ObjectNav-CE driver: each step the unvisited map node (a waypoint offered now or earlier)
     nearest (geodesically) to a goal view point; it stops once within ``success_distance`` of one, or when no such
     node is nearer than where it stands."""
-    from samenav.sim.continuous.metrics import view_points
-
     world = env.world
     env.reset(episodes)
-    goals = [view_points(world, ep) for ep in episodes]
+    goals = [world.view_points(ep) for ep in episodes]
     done = [False] * len(episodes)
     for _ in range(max_steps):
         targets: list[str | None] = []

@@ -25,7 +25,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from scipy import ndimage
 
-from samenav.world.geometry import ray_hit, segments_cross
+from samenav.sim.walls import ray_hit, segments_cross
 
 if TYPE_CHECKING:
     from samenav.world.house import House

@@ -1,52 +1,29 @@
-"""The continuous world behind a generated data root: house geometry per scan, rebuilt from ``world.json``.
+"""The continuous world behind a data root: house geometry per scan, from whoever can build it.
 
 Real MP3D/Habitat scans are not available here, so the continuous environment exists for the procedural world
-only: ``samenav.world.build.rebuild_house`` regenerates a scan's house (walls, doors, stairs, viewpoints) from the
-manifest's config and seed. Coordinates of R2R-CE episodes are Habitat's (y up, -z forward, floor level); MatterSim
-(x, y, z) = Habitat (x, -z, y).
+only, whose houses (walls, doors, stairs, viewpoints) its generator rebuilds from the manifest's config and seed.
+That is the world's business, one layer up, so this class takes the rebuilding as a callable ``houses(scan)``:
+``samenav.world.source.continuous_world(root, graphs)`` builds one for a generated world. Coordinates of R2R-CE
+episodes are Habitat's (y up, -z forward, floor level; ``samenav.sim.coords``).
 """
 
 from __future__ import annotations
 
 from collections import OrderedDict
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from samenav.sim.continuous.geodesic import GeodesicGrid
 from samenav.sim.continuous.space import AgentState, HouseSpace
+from samenav.sim.coords import from_habitat
 
-__all__ = [
-    "ContinuousWorld",
-    "continuous_available",
-    "from_habitat",
-    "to_habitat",
-]
+if TYPE_CHECKING:
+    from samenav.world.house import House
 
-MANIFEST = "world.json"
-
-
-def continuous_available(root: str | Path, files: Iterable[str | Path] | None = None) -> bool:
-    """Whether ``root`` is a generated world (its house geometry can be rebuilt), i.e. a continuous task can be
-    evaluated; with ``files`` (a task's annotation files), also whether the world holds any of them: a world
-    generated before ObjectNav-CE existed has none of its files (regenerate it to get them)."""
-    if not (Path(root) / MANIFEST).is_file():
-        return False
-    return files is None or any(Path(f).exists() for f in files)
-
-
-def from_habitat(p: Sequence[float]) -> np.ndarray:
-    """Habitat (x, y_up, z) -> MatterSim (x, y, z_up)."""
-    x, y, z = (float(v) for v in p)
-    return np.array([x, -z, y])
-
-
-def to_habitat(p: Sequence[float]) -> list[float]:
-    """MatterSim (x, y, z_up) -> Habitat (x, y_up, z)."""
-    x, y, z = (float(v) for v in p)
-    return [round(x, 4), round(z, 4), round(-y, 4)]
+__all__ = ["ContinuousWorld"]
 
 
 class ContinuousWorld:
@@ -55,9 +32,11 @@ class ContinuousWorld:
     by house, so a few houses at a time suffice).
 
     Args:
-        root: a generated world (``samenav.world.generate``).
+        root: the data root the houses belong to (named in messages).
         graphs: optional scan -> NavGraph; each rebuilt house's viewpoint ids are checked against it, so a data root
             whose connectivity no longer matches its manifest fails loudly instead of scoring nonsense.
+        houses: ``houses(scan) -> House``, the house behind a scan (the world's ``rebuild_house`` for a generated
+            world; ``samenav.world.source.continuous_world`` passes it).
         agent_radius, grid_cell: see ``HouseSpace`` and ``GeodesicGrid``.
     """
 
@@ -69,15 +48,12 @@ class ContinuousWorld:
         root: str | Path,
         graphs: Mapping[str, Any] | None = None,
         *,
+        houses: Callable[[str], House],
         agent_radius: float = 0.1,
         grid_cell: float = 0.1,
     ) -> None:
         self.root: Path | None = Path(root)
-        if not continuous_available(self.root):
-            raise FileNotFoundError(
-                f"{self.root / MANIFEST}: not found; the continuous environment needs a generated world (its house "
-                "geometry is rebuilt from the manifest), real MP3D scans would need Habitat"
-            )
+        self.houses: Callable[[str], House] | None = houses
         self.graphs = graphs
         self.agent_radius = agent_radius
         self.grid_cell = grid_cell
@@ -88,7 +64,7 @@ class ContinuousWorld:
     def from_spaces(cls, spaces: Sequence[HouseSpace], *, grid_cell: float = 0.1) -> ContinuousWorld:
         """An in-memory world of ready-made house spaces (tests, hand-made geometry); nothing is rebuilt."""
         world = cls.__new__(cls)
-        world.root, world.graphs, world.grid_cell = None, None, grid_cell
+        world.root, world.houses, world.graphs, world.grid_cell = None, None, None, grid_cell
         world.agent_radius = spaces[0].agent_radius if spaces else 0.1
         world._spaces = OrderedDict((s.scan, s) for s in spaces)
         world._grids = OrderedDict()
@@ -99,20 +75,18 @@ class ContinuousWorld:
         if space is not None:
             self._spaces.move_to_end(scan)
         else:
-            if self.root is None:
+            if self.houses is None:
                 raise KeyError(f"scan {scan!r} is not in this in-memory world ({', '.join(self._spaces)})")
-            from samenav.world.build import rebuild_house
-
-            house = rebuild_house(self.root, scan)
+            house = self.houses(scan)
             if self.graphs is not None and scan in self.graphs:
                 graph = self.graphs[scan]
                 if list(graph.viewpoints) != list(house.vp_ids):
                     raise ValueError(
-                        f"scan {scan}: the house rebuilt from {self.root / MANIFEST} has other viewpoints than its "
+                        f"scan {scan}: the house rebuilt for {self.root} has other viewpoints than its "
                         "connectivity file (the data root was changed after generation?)"
                     )
             space = self._spaces[scan] = HouseSpace(house, agent_radius=self.agent_radius)
-            if len(self._spaces) > self.MAX_SPACES and self.root is not None:  # in-memory worlds keep theirs
+            if len(self._spaces) > self.MAX_SPACES and self.houses is not None:  # in-memory worlds keep theirs
                 self._spaces.popitem(last=False)
         return space
 
@@ -169,3 +143,13 @@ class ContinuousWorld:
         if episode.path:
             return [self.viewpoint_point(episode.scan, vp) for vp in episode.path]
         raise ValueError(f"episode {episode.instr_id}: no reference path to score against (a test split?)")
+
+    def view_points(self, episode: Any) -> tuple[np.ndarray, np.ndarray]:
+        """(V, 2) floor points and (V,) floors of an ObjectNav-CE episode's goal view points (``extra['view_points']``,
+        Habitat floor positions from where a goal instance is visible)."""
+        pts = np.asarray((episode.extra or {}).get("view_points", ()), dtype=np.float64).reshape(-1, 3)
+        if not len(pts):
+            raise ValueError(f"episode {episode.instr_id}: no goal view points to score against")
+        space = self.space(episode.scan)
+        floors = {float(y): space.floor_of_z(float(y)) for y in np.unique(pts[:, 1])}
+        return np.stack([pts[:, 0], -pts[:, 2]], 1), np.array([floors[float(y)] for y in pts[:, 1]], dtype=np.int64)

@@ -59,7 +59,7 @@ def view_points(space: Any, obj: Any, agent_radius: float) -> np.ndarray:
 
 
 def _habitat(x: float, y: float, z: float) -> list[float]:
-    from samenav.sim.continuous.world import to_habitat
+    from samenav.sim.coords import to_habitat
 
     return to_habitat((x, y, z))
 
@@ -69,7 +69,7 @@ def objnav_ce_scene(ctx: HouseContext, count: int, split: str, next_id: int, str
     ``stream`` is the task's random-stream id (``TaskSpec.world_code``)."""
     from samenav.sim.continuous.geodesic import GeodesicGrid
     from samenav.sim.continuous.space import HouseSpace
-    from samenav.world.episodes.r2r import habitat_rotation
+    from samenav.sim.coords import habitat_rotation
 
     if count <= 0:
         return None

@@ -9,11 +9,11 @@ about the up axis with heading 0 = facing MP3D +y = Habitat -z, ``instruction_to
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
 
+from samenav.sim.coords import habitat_rotation
 from samenav.world.episodes.common import HouseContext, random_heading
 from samenav.world.language.fine import r2r_instruction, speaker_instruction
 
@@ -78,12 +78,6 @@ def habitat_position(ctx: HouseContext, vp: str) -> list[float]:
     x, y, z = (float(c) for c in ctx.house.pos[v])
     floor = z - float(ctx.house.height[v])
     return [round(x, 4), round(floor, 4), round(-y, 4)]
-
-
-def habitat_rotation(heading: float) -> list[float]:
-    """(x, y, z, w) quaternion of a MatterSim heading as a rotation about Habitat's +y axis."""
-    theta = -heading  # clockwise MatterSim heading = negative rotation about the up axis
-    return [0.0, round(math.sin(theta / 2), 6), 0.0, round(math.cos(theta / 2), 6)]
 
 
 def r2r_ce_episodes(ctx: HouseContext, r2r: list[dict[str, Any]], next_id: int) -> list[dict[str, Any]]:

@@ -1,4 +1,4 @@
-"""``python -m samenav.sim.continuous.train_waypoints [KEY=VALUE ...]`` — train the learned waypoint predictor.
+"""``python -m samenav.train.waypoints [KEY=VALUE ...]`` — train the learned waypoint predictor.
 
 Trains ``waypoint_model.WaypointNet`` on the training houses of a generated world (``world.preset`` /
 ``world.seed``, generated on first use like the training command's), a fixed number of steps with Lightning
@@ -8,10 +8,13 @@ privileged reference follower and of a seeded random waypoint choice with each p
 only the candidates differ). Writes ``waypoints.pt`` (``LearnedPredictor.load``), ``metrics.json`` and
 ``checkpoints/last.ckpt`` into the run folder (``outputs/waypoints/runs/<time>``).
 
+A command over the simulator's networks, the world and the run life cycle, so it lives with training (it was
+``samenav.sim.continuous.train_waypoints``, where it imported the layers above the simulator).
+
 Examples::
 
-    python -m samenav.sim.continuous.train_waypoints                       # tiny world, 400 steps, minutes on a CPU
-    python -m samenav.sim.continuous.train_waypoints world.preset=small max_steps=2000
+    python -m samenav.train.waypoints                       # tiny world, 400 steps, minutes on a CPU
+    python -m samenav.train.waypoints world.preset=small max_steps=2000
 """
 
 from __future__ import annotations
@@ -85,18 +88,18 @@ def r2r_ce_comparison(root: Path, predictors: dict[str, Any], max_episodes: int,
     held-out houses' val_unseen and test episodes."""
     from samenav.data.layout import DataLayout
     from samenav.data.readers import read_episodes
+    from samenav.metrics.continuous import evaluate_continuous
     from samenav.sim.continuous.env import ContinuousNavEnv
-    from samenav.sim.continuous.metrics import evaluate_continuous
     from samenav.sim.continuous.oracle import follow_reference, random_waypoints
-    from samenav.sim.continuous.world import ContinuousWorld
     from samenav.sim.features import FeatureStore
     from samenav.sim.graph import Connectivity
+    from samenav.world.source import continuous_world
 
     layout = DataLayout(root)
     graphs = Connectivity.load(layout.connectivity)
     episodes = [e for s in ("val_unseen", "test") for e in read_episodes("r2r_ce", s, layout, graphs=graphs)]
     episodes = episodes[: int(max_episodes)]
-    world = ContinuousWorld(root, graphs)
+    world = continuous_world(root, graphs)
     views = FeatureStore(layout.path("view_features"))
     out: dict[str, Any] = {"episodes": len(episodes)}
     for name, predictor in predictors.items():
@@ -117,10 +120,9 @@ def r2r_ce_comparison(root: Path, predictors: dict[str, Any], max_episodes: int,
 
 def train_waypoints(cfg: DictConfig) -> dict[str, Any]:
     from samenav.atomic import atomic_write_json
-    from samenav.data.datamodule import ensure_world
     from samenav.errors import ConfigError
-    from samenav.sim.continuous.world import ContinuousWorld
     from samenav.sim.features import FeatureStore
+    from samenav.world.source import continuous_world, ensure_world
 
     if int(cfg.max_steps) < 1 or int(cfg.batch_size) < 1:
         raise ConfigError(f"max_steps and batch_size must be >= 1, got {cfg.max_steps} and {cfg.batch_size}")
@@ -130,7 +132,7 @@ def train_waypoints(cfg: DictConfig) -> dict[str, Any]:
     L.seed_everything(int(cfg.seed), workers=True, verbose=False)
     root = ensure_world(Path(cfg.world.dir), str(cfg.world.preset), int(cfg.world.seed))
     houses = _houses(root)
-    world = ContinuousWorld(root)
+    world = continuous_world(root)
     from samenav.data.layout import DataLayout
 
     views = FeatureStore(DataLayout(root).path("view_features"))

@@ -1,4 +1,6 @@
-"""R2R-CE metrics of low-level paths: TL, NE, SR, OSR, SPL, nDTW, SDTW with free-space geodesic distances.
+"""Continuous-task metrics of low-level paths (R2R-CE, ObjectNav-CE) with free-space geodesic distances.
+
+R2R-CE: TL, NE, SR, OSR, SPL, nDTW, SDTW.
 
 Conventions (docs/data.md, VLN-CE): the agent's path is its sequence of distinct low-level positions; TL sums the
 straight steps between them (a stair flight counts one floor height); NE = geodesic(final, goal); SR = NE < 3.0 m;
@@ -11,8 +13,9 @@ path point sees a reference point, else the shorter way through either end of th
 bound, exact when the geodesic passes an end). The DTW / nDTW / SPL arithmetic is ``samenav.metrics.navigation``'s,
 fed with a cost matrix instead of a graph.
 
-ObjectNav-CE (episodes whose ``extra`` holds ``view_points``, the goal instances' Habitat view points) is scored by
-Habitat's ObjectNav rule instead: NE = geodesic distance to the nearest view point, SR = stopped with NE below the
+ObjectNav-CE (a continuous task whose goal is a set: its episodes' ``extra`` holds ``view_points``, the goal
+instances' Habitat view points; ``samenav.metrics.evaluate.continuous_rule`` decides) is scored by Habitat's
+ObjectNav rule instead: NE = geodesic distance to the nearest view point, SR = stopped with NE below the
 success distance (0.1 m, habitat-lab's ``Success`` with ``distance_to: VIEW_POINTS``), OSR = some position that
 close, SPL = SR * L / max(TL, L) with L = geodesic(start, nearest view point), SoftSPL = max(0, 1 - NE / L) *
 L / max(TL, L) (habitat-lab's ``SoftSPL``); no nDTW (there is no reference path).
@@ -30,16 +33,20 @@ import numpy as np
 
 from samenav.episode import Episode
 from samenav.metrics import navigation as nav
-from samenav.metrics.evaluate import SubmissionError
-from samenav.sim.continuous.world import ContinuousWorld, to_habitat
+from samenav.metrics.evaluate import (
+    CONTINUOUS_METRIC_KEYS,
+    OBJECTNAV_METRIC_KEYS,
+    SubmissionError,
+    continuous_rule,
+)
+from samenav.sim.continuous.world import ContinuousWorld
+from samenav.sim.coords import to_habitat
+from samenav.tasks import get_task
 
 __all__ = ["CONTINUOUS_METRIC_KEYS", "OBJECTNAV_METRIC_KEYS", "OBJECTNAV_SUCCESS_DISTANCE", "REFERENCE_STEP",
-           "dtw_costs", "evaluate_continuous", "score_objectnav", "score_path", "view_points"]
+           "dtw_costs", "evaluate_continuous", "score_objectnav", "score_path"]
 
 REFERENCE_STEP = 0.25  # metres between densified reference points (one forward step)
-
-CONTINUOUS_METRIC_KEYS: tuple[str, ...] = ("tl", "ne", "sr", "osr", "spl", "ndtw", "sdtw")
-OBJECTNAV_METRIC_KEYS: tuple[str, ...] = ("tl", "ne", "sr", "osr", "spl", "soft_spl")
 OBJECTNAV_SUCCESS_DISTANCE = 0.1  # metres to a view point (habitat-lab's ObjectNav Success measure)
 _RATES = frozenset({"sr", "osr", "spl", "ndtw", "sdtw", "soft_spl"})
 
@@ -137,21 +144,11 @@ def score_path(
     }
 
 
-def view_points(world: ContinuousWorld, ep: Episode) -> tuple[np.ndarray, np.ndarray]:
-    """(V, 2) floor points and (V,) floors of an ObjectNav-CE episode's view points (``extra['view_points']``)."""
-    pts = np.asarray((ep.extra or {}).get("view_points", ()), dtype=np.float64).reshape(-1, 3)
-    if not len(pts):
-        raise ValueError(f"episode {ep.instr_id}: no goal view points to score against")
-    space = world.space(ep.scan)
-    floors = {float(y): space.floor_of_z(float(y)) for y in np.unique(pts[:, 1])}
-    return np.stack([pts[:, 0], -pts[:, 2]], 1), np.array([floors[float(y)] for y in pts[:, 1]], dtype=np.int64)
-
-
 def score_objectnav(world: ContinuousWorld, ep: Episode, positions: Sequence[Sequence[float]],
                     success_distance: float = OBJECTNAV_SUCCESS_DISTANCE) -> dict[str, float]:  # fmt: skip
     """Per-episode ObjectNav scores (rates 0/1) of a low-level path in Habitat floor coordinates (module doc)."""
     grid = world.grid(ep.scan)
-    vxy, vfl = view_points(world, ep)
+    vxy, vfl = world.view_points(ep)
     xy, floors = _points(world, ep.scan, positions)
     to_goal = grid.distances_to_set(xy, floors, vxy, vfl)
     start = world.start_state(ep)
@@ -191,14 +188,15 @@ def evaluate_continuous(
 ) -> dict[str, float]:
     """Means over episodes (rates in percent) plus ``num_episodes`` and ``missing``; keys as the scoring command.
 
-    Episodes with goal view points (ObjectNav-CE) are scored by Habitat's ObjectNav rule (``score_objectnav``,
-    keys ``OBJECTNAV_METRIC_KEYS``), the others as R2R-CE (``score_path``). ``threshold``: the success distance
-    (default 3.0 m for R2R-CE, 0.1 m to a view point for ObjectNav-CE)."""
-    kinds = {"view_points" in (ep.extra or {}) for ep in episodes}
-    if len(kinds) > 1:
-        raise ValueError("evaluate_continuous: episodes mix ObjectNav-CE (view-point goals) and R2R-CE; score each "
-                         "task on its own")  # fmt: skip
-    objectnav = kinds == {True}
+    The episodes' task decides the rule (``continuous_rule``, which ``metric_keys`` reads too): ObjectNav-CE by
+    Habitat's ObjectNav rule (``score_objectnav``, keys ``OBJECTNAV_METRIC_KEYS``), R2R-CE and graph episodes run in
+    continuous space as R2R-CE paths (``score_path``). ``threshold``: the success distance (default 3.0 m for
+    R2R-CE, 0.1 m to a view point for ObjectNav-CE)."""
+    tasks = sorted({ep.task for ep in episodes})
+    if len(tasks) > 1:
+        raise ValueError(f"evaluate_continuous: episodes of several tasks ({', '.join(tasks)}); score each task on "
+                         "its own")  # fmt: skip
+    objectnav = bool(tasks) and continuous_rule(get_task(tasks[0])) == "objectnav"
     if objectnav:
         keys, distance = OBJECTNAV_METRIC_KEYS, OBJECTNAV_SUCCESS_DISTANCE if threshold is None else threshold
 
