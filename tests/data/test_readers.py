@@ -214,6 +214,28 @@ def test_rxr(root: Path, graphs: Connectivity) -> None:
                             "instruction_id": "102"}
 
 
+def test_rxr_without_language_takes_it_from_the_file_name(root: Path, graphs: Connectivity) -> None:
+    """HAMT-era pre-encoded RxR files cut to English (``rxr_{split}_guide_enc_xlmr_en.jsonl``) carry no ``language``:
+    the name says it. XLM-R ``instr_encoding`` ids are never read (the text is tokenised for BERT)."""
+    hamt = {"path_id": 11, "scan": SCAN, "path": ["v0", "v2", "v1"], "heading": 0.5, "annotator_id": 4,
+            "instr_encoding": [0, 6660, 7, 70, 2], "instruction": "Turn around, walk past the sofa."}  # fmt: skip
+    lines = [{**hamt, "instruction_id": 100}, {**hamt, "instruction_id": 103}]
+    english = _put(root / "RxR" / "rxr_train_guide_enc_xlmr_en.jsonl", lines, jsonl=True)
+    eps = read_episodes("rxr_en", "train", root, annotations=english, graphs=graphs)
+    assert [e.instr_id for e in eps] == ["100", "103"] and eps[0].extra["language"] == "en"
+    assert eps[0].instr_encoding == tuple(default_tokenizer().encode(hamt["instruction"]))
+    hindi = _put(root / "RxR" / "rxr_train_guide_enc_xlmr_hi.jsonl", lines, jsonl=True)
+    assert read_episodes("rxr_en", "train", root, annotations=hindi, graphs=graphs) == []
+    tagged = _put(root / "RxR" / "rxr_train_guide_en-IN.jsonl", [{**lines[0], "language": "hi-IN"}], jsonl=True)
+    assert read_episodes("rxr_en", "train", root, annotations=tagged) == []  # a record's own tag wins
+    mixed = _put(root / "RxR" / "rxr_train_guide_enc_xlmr.jsonl", lines, jsonl=True)  # multilingual: must tag
+    with pytest.raises(ValueError, match=r"rxr_train_guide_enc_xlmr.jsonl: record at line 1 \(id 100\), field "
+                                         r"'language'.*or a file name that names the one language"):  # fmt: skip
+        read_episodes("rxr_en", "train", root, annotations=mixed)
+    layout = DataLayout.preset("duet", root, rxr_en="RxR/rxr_{split}_guide_enc_xlmr_en.jsonl")  # the override
+    assert [e.instr_id for e in read_episodes("rxr_en", "train", layout)] == ["100", "103"]
+
+
 def _objnav_scene(demo: list[str]) -> list:
     key = f"{SCAN}.glb_chest_of_drawers"
     goals = {key: [{"object_id": 1}, {"all_observation_viewpoint_ids": ["v5", "v2"]}]}

@@ -5,7 +5,10 @@
   ``rxr_{split}_guide_enc_xlmr.jsonl`` (``finetune_src/r2r/data_utils.py``), which adds ``instr_encoding``. Those
   ids are XLM-R's, useless to a BERT text encoder, so the text is tokenised here (first 250 tokens) and the field is
   never read. ``instr_id`` is ``instruction_id`` as a string, the key RxR's leaderboard uses; only the English
-  guides (``language`` ``en-*``) are RxR-EN.
+  guides (``language`` ``en-*``) are RxR-EN. Files cut down to one language by later code drop the field and say
+  the language in their name instead (``rxr_{split}_guide_enc_xlmr_en.jsonl``, HAMT-era scripts keep the English
+  guides so): a record without ``language`` takes the tag its file name carries (a ``_``/``.``-separated part
+  ``en``, ``en-US``, ``en-IN``, ``hi``, ``te``, ...); with neither, the record is refused naming both.
 - A JSON list in R2R's shape: the SAME release's ``RXR-EN_{split}_enc.json`` (``src/tasks/datasets/rxr.py``), BERT
   ids pre-encoded, either ``instructions`` / ``instr_encodings`` lists or one ``instruction`` / ``instr_encoding``.
   The ids are cut to 250 as DUET cuts (``ids[:max_len]``). ``instr_id`` is what SAME writes in its result files,
@@ -23,21 +26,33 @@ from pathlib import Path
 from samenav.data.episode import Episode
 from samenav.data.readers._base import FLOAT, ID, INTS, STR, STRS, Context, Record, list_of, records
 
+# RxR's guide languages, as tags and as the bare codes file names use
+LANGUAGES = ("en-US", "en-IN", "hi-IN", "te-IN", "en", "hi", "te")
 
-def _english(rec: Record) -> tuple[bool, str | None]:
-    language = rec.get("language", STR, None)
+
+def _english(rec: Record, default: str | None = None) -> tuple[bool, str | None]:
+    language = rec.get("language", STR, None) or default
     return (language is None or language.startswith("en")), language
+
+
+def file_language(path: Path) -> str | None:
+    """The language a file's name says it holds (``rxr_val_seen_guide_enc_xlmr_en.jsonl`` -> ``en``), or None."""
+    parts = path.name.replace(".", "_").split("_")
+    named = [p for p in parts if p in LANGUAGES]
+    return named[-1] if named else None
 
 
 def read_rxr(path: Path, ctx: Context) -> list[Episode]:
     if path.suffix == ".json":
         return _read_same(path, ctx)
     episodes = []
+    named = file_language(path)
     for rec in records(path, jsonl=True, limit=ctx.limit):
         instr_id = rec.rid = rec.get("instruction_id", ID)
-        english, language = _english(rec)
+        english, language = _english(rec, named)
         if language is None:
-            rec.fail("language", "a language tag (en-US, en-IN, hi-IN, te-IN)")
+            rec.fail("language", "a language tag (en-US, en-IN, hi-IN, te-IN), or a file name that names the one "
+                     "language it holds (rxr_{split}_guide_enc_xlmr_en.jsonl)")
         if not english:
             continue  # RxR-EN: the Hindi and Telugu guides are a different task
         text = rec.get("instruction", STR)
