@@ -30,6 +30,7 @@ import torch
 
 from samenav.data.layout import DataLayout
 from samenav.data.readers import read_episodes
+from samenav.metrics.continuous import evaluate_continuous
 from samenav.sim.continuous import (
     FORWARD,
     TURN_LEFT,
@@ -37,13 +38,13 @@ from samenav.sim.continuous import (
     AgentState,
     ContinuousNavEnv,
     ContinuousWorld,
-    evaluate_continuous,
 )
 from samenav.sim.continuous.oracle import follow_goal, follow_reference, random_waypoints
 from samenav.sim.continuous.waypoint_model import LearnedPredictor, ObservationSize, WaypointNet
 from samenav.sim.continuous.waypoints import RayCastPredictor, WaypointConfig
 from samenav.sim.features import FeatureStore
 from samenav.sim.graph import Connectivity
+from samenav.world.source import continuous_world
 
 HERE = Path(__file__).resolve().parent
 RESULTS = HERE / "results" / "continuous.json"
@@ -159,7 +160,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         splits = {"r2r_ce": ("train", "val_seen", "val_unseen"), "objnav_ce": ("train", "val_unseen", "test")}
         episodes = {task: [e for s in names for e in read_episodes(task, s, layout, graphs=graphs)][: args.episodes]
                     for task, names in splits.items()}  # fmt: skip
-        world = ContinuousWorld(root, graphs)
+        world = continuous_world(root, graphs)
         scan = episodes["r2r_ce"][0].scan
         t0 = time.perf_counter()
         world.space(scan)

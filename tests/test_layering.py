@@ -45,6 +45,12 @@ def test_an_upward_import_is_caught(tmp_path):
     assert "samenav.sim.graph -> samenav.tables.render" in proc.stdout
 
 
+def test_the_contract_allows_no_upward_import():
+    """No ``ignore_imports``: a helper in the wrong layer is moved down (or handed in from above), never listed."""
+    config = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["importlinter"]["contracts"]
+    assert config and all(not c.get("ignore_imports") for c in config), [c.get("ignore_imports") for c in config]
+
+
 def test_the_architecture_page_draws_the_contracts_layers():
     """docs/architecture.md's diagram lists the contract's layers, lowest first, so the page cannot drift."""
     config = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["importlinter"]["contracts"]

@@ -16,7 +16,7 @@ from samenav.data.episode import Episode
 from samenav.data.layout import DataLayout
 from samenav.data.readers import read_episodes
 from samenav.metrics.continuous import evaluate_continuous, score_path
-from samenav.metrics.evaluate import SubmissionError
+from samenav.metrics.evaluate import SubmissionError, metric_keys
 from samenav.sim.continuous import (
     FORWARD,
     FORWARD_STEP,
@@ -206,6 +206,7 @@ def test_metrics_of_hand_made_paths(box: HouseSpace) -> None:
 
     metrics = evaluate_continuous([ep], [{"instr_id": "e1", "positions": _line(ref)}], world)
     assert metrics["sr"] == 100.0 and metrics["num_episodes"] == 1 and metrics["missing"] == 0
+    assert tuple(k for k in metrics if k not in ("num_episodes", "missing")) == metric_keys("r2r_ce")
     missing = evaluate_continuous([ep], [], world)
     assert missing["sr"] == 0.0 and missing["missing"] == 1 and missing["ne"] == pytest.approx(shortest)
     with pytest.raises(SubmissionError, match="positions"):

@@ -4,6 +4,7 @@ tiny world."""
 
 from __future__ import annotations
 
+import dataclasses
 import gzip
 import json
 import math
@@ -17,6 +18,7 @@ from samenav.data.episode import Episode
 from samenav.data.layout import DataLayout
 from samenav.data.readers import read_episodes
 from samenav.metrics.continuous import OBJECTNAV_SUCCESS_DISTANCE, evaluate_continuous, score_objectnav
+from samenav.metrics.evaluate import metric_keys
 from samenav.sim.continuous import ContinuousNavEnv, ContinuousWorld, HouseSpace, to_habitat
 from samenav.sim.continuous.oracle import follow_goal, random_waypoints
 from samenav.sim.coords import habitat_rotation
@@ -75,6 +77,10 @@ def test_success_spl_and_soft_spl_of_hand_built_paths() -> None:
     metrics = evaluate_continuous([ep], [{"instr_id": ep.instr_id, "positions": line((1.0, 2.0), (4.41, 2.0))}],
                                   world)  # fmt: skip
     assert set(metrics) == {"tl", "ne", "sr", "osr", "spl", "soft_spl", "num_episodes", "missing"}
+    assert tuple(k for k in metrics if k not in ("num_episodes", "missing")) == metric_keys("objnav_ce")
+    r2r_ce = dataclasses.replace(ep, task="r2r_ce", instr_id="other")
+    with pytest.raises(ValueError, match="several tasks"):
+        evaluate_continuous([ep, r2r_ce], [], world)
     assert metrics["sr"] == 100.0 and metrics["soft_spl"] == pytest.approx(100 * (1 - 0.09 / shortest))
     missing = evaluate_continuous([ep], [], world)
     assert missing["sr"] == missing["soft_spl"] == 0.0 and missing["ne"] == pytest.approx(shortest)
