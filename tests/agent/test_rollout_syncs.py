@@ -9,8 +9,10 @@ that hand data to numpy / Python (patched). Each read is attributed to the model
 
 Agent side: a teacher-forced training rollout reads nothing per step and its outputs once at the end; a rollout
 with sampled elements reads each step's actions once (the environment runs on the host and needs them).
-Model side (another module's files, counted and reported, not bounded here): ``readout_index``'s read count and
-the MoE's per-expert row counts.
+Model side: nothing, on the path a GPU takes — forward and backward, dense and with each kind of MoE dispatch
+(``moe.static_dispatch``, forced here; the CPU's default sparse dispatch reads its row counts, free there). The
+readout widths come from the graph memory's host counts (``NavInputs.read_sizes``), checked against the masks.
+Where CUDA exists, ``torch.cuda.set_sync_debug_mode("error")`` makes any sync of the model's step an error.
 """
 
 from __future__ import annotations
@@ -27,8 +29,10 @@ import pytest
 import torch
 from torch.utils._python_dispatch import TorchDispatchMode
 
+import samenav.models.moe as moe
 from samenav.agent.rollout import rollout
-from samenav.models import build_policy
+from samenav.models import SAMEPolicy, build_policy
+from samenav.models.policy import head_reads
 
 # aten ops whose result the host must read (a value, or a data-dependent shape)
 HOST_READ_OPS = frozenset({"_local_scalar_dense", "nonzero", "masked_select", "unique_dim", "_unique2",
@@ -95,39 +99,139 @@ def side_total(counts: Counter, side: str) -> int:
     return sum(n for (s, _), n in counts.items() if s == side)
 
 
+# dense DUET and one configuration per MoE code path: per-sample projections, per-sample FFN experts, token routing
+# of a projection and of the FFN
+CONFIGS = [None, ("multi", "query"), ("multi", "ffn"), ("token", "query"), ("token", "ffn")]
+STEPS = 4  # every step takes the same code path: a few show it
+
+
+@pytest.fixture(autouse=True)
+def one_torch_thread() -> Iterator[None]:
+    """The counter dispatches every op through Python; a thread pool would only add waits on a busy machine."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
 @pytest.fixture(scope="module")
-def setup(tiny_world: Path) -> tuple[Any, Any, list]:
+def world(tiny_world: Path) -> tuple[Any, dict[str, list]]:
+    """The tiny world's environment (REVERIE objects included) and a few training episodes per task."""
     from samenav.data.layout import DataLayout
     from samenav.data.readers import read_episodes
     from samenav.sim.env import NavBatchEnv
-    from samenav.sim.features import FeatureStore
+    from samenav.sim.features import FeatureStore, ObjectStore
     from samenav.sim.graph import Connectivity
 
     layout = DataLayout(tiny_world)
     graphs = Connectivity.load(layout.connectivity)
-    env = NavBatchEnv(graphs, FeatureStore(layout.path("view_features")))
+    env = NavBatchEnv(graphs, FeatureStore(layout.path("view_features")),
+                      objects={"reverie": ObjectStore(layout.object_features("reverie"))})
+    episodes = {task: read_episodes(task, "train", layout, graphs=graphs)[:4] for task in ("r2r", "reverie")}
+    return env, episodes
+
+
+def tiny(env: Any, config: tuple[str, str] | None) -> SAMEPolicy:
     torch.manual_seed(0)
-    policy = build_policy("tiny", img_feat_dim=env.views.feature_dim).train()
-    return policy, env, read_episodes("r2r", "train", layout, graphs=graphs)[:4]
+    node = None if config is None else {"routing": config[0], "position": config[1]}
+    return build_policy("tiny", img_feat_dim=env.views.feature_dim, moe=node).train()
 
 
-def test_a_teacher_forced_training_step_reads_the_device_once(setup):
-    policy, env, episodes = setup
+@pytest.fixture
+def gpu_path(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The MoE dispatch a GPU takes (``moe.static_dispatch``), on this CPU."""
+    monkeypatch.setattr(moe, "STATIC_DISPATCH", True)
+
+
+@pytest.mark.parametrize("config", CONFIGS, ids=str)
+def test_a_teacher_forced_training_step_reads_the_device_once(world, config, gpu_path):
+    env, episodes = world
+    policy = tiny(env, config)
     with counting() as reads:
-        out = rollout(policy, env, episodes, mode="teacher")
+        out = rollout(policy, env, episodes["r2r"][:3], mode="teacher", max_steps=STEPS)
         (out.nav_loss + out.balance_loss).backward()
-    policy.zero_grad(set_to_none=True)
-    assert out.num_steps > 2
-    agent = side_total(reads.counts, "agent")
-    assert agent == 1, f"agent-side host reads in {out.num_steps} steps: {dict(reads.counts)}"  # the end's one
+    assert out.num_steps >= 3
+    assert side_total(reads.counts, "agent") == 1, f"agent-side reads in {out.num_steps} steps: {dict(reads.counts)}"
+    assert side_total(reads.counts, "model") == 0, f"model-side reads in {out.num_steps} steps: {dict(reads.counts)}"
 
 
-def test_a_sampled_rollout_reads_each_steps_actions_once(setup):
-    policy, env, episodes = setup
+@pytest.mark.parametrize("config", [None, ("token", "ffn")], ids=str)
+def test_a_sampled_rollout_reads_each_steps_actions_once(world, config, gpu_path):
+    env, episodes = world
+    policy, batch = tiny(env, config), episodes["reverie"][:2] * 2  # with objects
     with counting() as reads:
-        out = rollout(policy, env, episodes * 2, mode=["teacher"] * 4 + ["sample"] * 4,
+        out = rollout(policy, env, batch, mode=["teacher"] * 2 + ["sample"] * 2, max_steps=STEPS,
                       generator=torch.Generator().manual_seed(0))  # fmt: skip
+        (out.nav_loss + out.obj_loss + out.balance_loss).backward()
     assert side_total(reads.counts, "agent") == out.num_steps, dict(reads.counts)
+    assert side_total(reads.counts, "model") == 0, dict(reads.counts)
+
+
+def test_the_cpu_default_dispatch_reads_row_counts_the_gpu_path_does_not(world, monkeypatch):
+    """The counter tells the two dispatches apart: the sparse one reads per-expert row counts (and the rows kept)."""
+    env, episodes = world
+    policy = tiny(env, ("token", "ffn"))
+    found = {}
+    for static in (False, True):
+        monkeypatch.setattr(moe, "STATIC_DISPATCH", static)
+        with counting() as reads:
+            rollout(policy, env, episodes["r2r"][:2], mode="teacher", max_steps=2)
+        found[static] = side_total(reads.counts, "model")
+    assert found[True] == 0 and found[False] > 0, found
+
+
+@pytest.mark.parametrize("task", ["r2r", "reverie"])
+def test_the_graph_memorys_read_sizes_are_the_masks_counts(world, task):
+    """``NavInputs.read_sizes`` (host counts) equal what the policy's masks give: a smaller count would drop
+    tokens the heads read."""
+    env, episodes = world
+    policy = tiny(env, None)
+    navigate, seen = policy.navigate, []
+
+    def checking(text: Any, pano: Any, nav: Any) -> Any:
+        reads = head_reads(nav.gmap_mask, nav.gmap_visited, nav.local_nav_mask, nav.local_mask, nav.num_views)
+        seen.append((nav.read_sizes, tuple(int(r.sum(1).max()) for r in reads)))
+        return navigate(text, pano, nav)
+
+    policy.navigate = checking  # an instance attribute shadowing the method for this policy only
+    with torch.no_grad():
+        rollout(policy, env, episodes[task][:3] * 2, mode=["teacher"] * 3 + ["sample"] * 3, max_steps=8,
+                generator=torch.Generator().manual_seed(1))  # fmt: skip
+    assert len(seen) > 2
+    assert all(host == device for host, device in seen), seen
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs CUDA")
+@pytest.mark.parametrize("config", CONFIGS, ids=str)
+def test_the_models_step_does_not_synchronise_cuda(world, config):
+    """On a GPU, the policy's calls of a training step and its backward run with syncs made errors."""
+    env, episodes = world
+    policy = tiny(env, config).cuda()
+    for name in ("encode_text", "encode_panorama", "navigate"):
+        setattr(policy, name, _no_sync(getattr(policy, name)))
+    out = rollout(policy, env, episodes["reverie"], mode="teacher")
+    loss = out.nav_loss + out.obj_loss + out.balance_loss
+    with sync_errors():
+        loss.backward()
+    assert out.num_steps > 2
+
+
+@contextmanager
+def sync_errors() -> Iterator[None]:
+    torch.cuda.synchronize()  # what was queued before may sync; inside, nothing may
+    torch.cuda.set_sync_debug_mode("error")
+    try:
+        yield
+    finally:
+        torch.cuda.set_sync_debug_mode("default")
+
+
+def _no_sync(method: Any) -> Any:
+    def call(*args: Any) -> Any:
+        with sync_errors():
+            return method(*args)
+
+    return call
 
 
 def test_the_counter_sees_item_int_and_nonzero():

@@ -268,8 +268,8 @@ def test_the_last_layer_computes_only_what_the_heads_read_and_nothing_changes(
 
     readout_index = policy_module.readout_index
 
-    def recording(read: torch.Tensor) -> torch.Tensor:
-        index = readout_index(read)
+    def recording(read: torch.Tensor, size: int | None = None) -> torch.Tensor:
+        index = readout_index(read, size)
         readouts.append((index.shape[1], read.shape[1]))
         return index
 

@@ -31,6 +31,7 @@ from torch import Tensor
 
 from samenav.agent.batching import ObservationBatch, device_tensor
 from samenav.models.inputs import NavInputs, PanoramaState, masked_mean
+from samenav.models.policy import head_reads, read_sizes
 
 if TYPE_CHECKING:
     from samenav.sim.graph import NavGraph
@@ -334,6 +335,12 @@ class GraphMemory:
         cand = local_to_global > 0
         local_pos[:, :, 7:][cand] = gmap_pos[np.nonzero(cand)[0], local_to_global[cand]]
 
+        # the readout widths of the policy's last layers, counted here on the host (the objects' mask from the ids)
+        local_mask = np.ones((b_size, 1 + tokens), dtype=bool)
+        num_objs = np.fromiter((len(ids) for ids in obs.obj_ids), dtype=np.int64, count=b_size)
+        local_mask[:, 1 + pano.num_views :] = np.arange(tokens - pano.num_views)[None, :] < num_objs[:, None]
+        sizes = read_sizes(head_reads(gmap_mask, visited, local_nav, local_mask, pano.num_views))
+
         def t(x: np.ndarray) -> Tensor:
             return device_tensor(x, dev)
 
@@ -350,6 +357,7 @@ class GraphMemory:
             local_nav_mask=t(local_nav),
             local_to_global=t(local_to_global),
             num_views=pano.num_views,
+            read_sizes=sizes,
         )
 
     def _pos_fts(self, obs: ObservationBatch, rows: np.ndarray, m: int, valid: np.ndarray) -> np.ndarray:

@@ -91,6 +91,9 @@ class NavInputs:
     local_to_global: Tensor  # (B, 1 + L) long, map-node index of each local token (0 for stop, -1 for
     #                          non-candidate views and objects): drives the vectorised dynamic fusion
     num_views: int  # V, so local tokens [1 + V:] are objects
+    # (global, local): the most tokens any sample's heads read (policy.head_reads), counted on the host when the
+    # batch is built, so the policy sizes its readout without reading the device; None: the policy counts them
+    read_sizes: tuple[int, int] | None = None
 
 
 @dataclass

@@ -258,14 +258,20 @@ def gather_tokens(x: Tensor, index: Tensor) -> Tensor:
     return x.gather(1, index.unsqueeze(-1).expand(-1, -1, x.shape[-1]))
 
 
-def readout_index(read: Tensor) -> Tensor:
+def readout_index(read: Tensor, size: int | None = None) -> Tensor:
     """(B, L) bool of the tokens whose outputs are read -> (B, R) indices, R = the most any sample reads.
 
     Each row lists its read positions first; a sample that reads fewer is filled up with some of its other
     positions (computed needlessly, never wrong), so the indices of a row are distinct and ``scatter`` is exact.
+    ``size``: R counted by the caller on the host (the graph memory builds the masks there), so that sizing the
+    readout does not wait for the device; None counts it here, a host read of a device value.
     """
     order = torch.sort((~read).to(torch.uint8), dim=1, stable=True).indices
-    return order[:, : int(read.sum(dim=1).max())]
+    if size is None:
+        size = int(read.sum(dim=1).max())
+    elif not 0 < size <= read.shape[1]:
+        raise ValueError(f"readout size {size} outside 1..{read.shape[1]} (the tokens of the branch)")
+    return order[:, :size]
 
 
 class ActionHead(nn.Module):

@@ -74,6 +74,22 @@ POSITIONS: dict[str, PositionSpec] = {
 }
 BALANCE_REDUCTIONS: tuple[str, ...] = ("mean", "sum", "release")
 INIT_STD = 0.02  # BERT's initializer_range
+# how rows reach their experts (``static_dispatch``): None = by device; True / False force the static / sparse one
+STATIC_DISPATCH: bool | None = None
+
+
+def static_dispatch(x: Tensor) -> bool:
+    """Whether the MoE sends rows to their experts with static shapes, never reading the device.
+
+    The sparse dispatch (``dispatch``) runs each expert on its own rows only, but its row counts are data the host
+    reads (``tolist``, ``nonzero``): on a GPU each read waits for every queued kernel, twice per MoE layer and step.
+    The static paths read nothing: per-sample routing runs each of the k choices as one batched matmul of
+    per-sample expert weights (``MoEFFN``), token routing runs every expert on every row and weighs the outputs
+    (``dispatch_static``, ``MoELinear``), E / k times the sparse expert work. By default the CPU keeps the sparse
+    dispatch, where a host read costs nothing and it is faster (``benchmarks/results/speed.md``) and draws the
+    dropout masks it always drew (same seed, same numbers); other devices take the static paths.
+    """
+    return x.device.type != "cpu" if STATIC_DISPATCH is None else STATIC_DISPATCH
 
 
 @dataclass(frozen=True)
@@ -180,6 +196,11 @@ def balance_loss(info: RoutingInfo) -> Tensor:
     top_k = info.topk_idx.shape[-1]
     probs = info.probs.reshape(-1, num_experts).float()
     idx = info.topk_idx.reshape(-1, top_k)
+    if info.mask is not None and static_dispatch(probs):  # masked sums instead of selecting rows: no host read
+        keep = info.mask.reshape(-1, 1).to(probs.dtype)
+        rows = keep.sum().clamp_min(1.0)  # no real row: F = D = 0, the loss 0 as below
+        chosen = torch.zeros_like(probs).scatter_(1, idx, 1.0) * keep
+        return num_experts * ((chosen.sum(dim=0) / (rows * top_k)) * ((probs * keep).sum(dim=0) / rows)).sum()
     if info.mask is not None:
         keep = info.mask.reshape(-1)
         probs, idx = probs[keep], idx[keep]
@@ -250,13 +271,15 @@ def _mix(stack: Tensor, idx: Tensor, w: Tensor, dense: Tensor | None) -> Tensor:
     return torch.bmm(w.unsqueeze(1), stack[idx]).squeeze(1)
 
 
-def _mix_backward(stack: Tensor, grad: Tensor, idx: Tensor, w: Tensor, dense: Tensor | None) -> tuple[Tensor, Tensor]:
-    """Gradients of ``_mix`` w.r.t. the stack ``(E, D)`` and the weights ``(B, k)``, given ``grad`` (B, D)."""
+def _mix_backward(stack: Tensor, grad: Tensor, idx: Tensor, w: Tensor, dense: Tensor | None,
+                  need_w: bool = True) -> tuple[Tensor, Tensor | None]:
+    """Gradients of ``_mix`` w.r.t. the stack ``(E, D)`` and (if ``need_w``) the weights ``(B, k)``, given ``grad``
+    (B, D)."""
     if dense is not None:
-        return dense.t() @ grad, (grad @ stack.t()).gather(1, idx)
+        return dense.t() @ grad, (grad @ stack.t()).gather(1, idx) if need_w else None
     per_choice = (w.unsqueeze(2) * grad.unsqueeze(1)).flatten(0, 1)  # (B * k, D)
     grad_stack = torch.zeros_like(stack).index_add_(0, idx.reshape(-1), per_choice)
-    return grad_stack, torch.bmm(stack[idx], grad.unsqueeze(2)).squeeze(2)
+    return grad_stack, torch.bmm(stack[idx], grad.unsqueeze(2)).squeeze(2) if need_w else None
 
 
 class _PerSampleExperts(torch.autograd.Function):
@@ -295,9 +318,11 @@ class _PerSampleExperts(torch.autograd.Function):
             mixed = _mix(stack, idx, w, dense).view(-1, out_f, in_f).to(grad_out.dtype)
             grad_x = torch.bmm(grad_out, mixed)
         grad_mixed = torch.bmm(grad_out.transpose(1, 2), x.to(grad_out.dtype)).flatten(1).to(weight.dtype)
-        grad_weight, grad_w = _mix_backward(stack, grad_mixed, idx, w, dense)
-        grad_bias, grad_w_bias = _mix_backward(bias, grad_out.sum(dim=1).to(bias.dtype), idx, w, dense)
-        return grad_x, grad_weight.view_as(weight), grad_bias, None, (grad_w + grad_w_bias).to(ctx.w_dtype)
+        need_w = ctx.needs_input_grad[4]
+        grad_weight, grad_w = _mix_backward(stack, grad_mixed, idx, w, dense, need_w)
+        grad_bias, grad_w_bias = _mix_backward(bias, grad_out.sum(dim=1).to(bias.dtype), idx, w, dense, need_w)
+        grad_route = (grad_w + grad_w_bias).to(ctx.w_dtype) if grad_w is not None and grad_w_bias is not None else None
+        return grad_x, grad_weight.view_as(weight), grad_bias, None, grad_route
 
 
 class MoELinear(nn.Module):
@@ -307,7 +332,8 @@ class MoELinear(nn.Module):
     we mix the k chosen weights of each sample into one ``(B, out, in)`` matrix and run a single batched matmul
     (``_PerSampleExperts``). The cost is the dense projection plus the mix — one ``(B x E) (E x in*out)`` GEMM while
     ``E <= B k``, else a gather of the k chosen — so it stays bounded as ``E`` grows.
-    Token routing groups rows by expert instead (Mixtral style).
+    Token routing groups rows by expert instead (Mixtral style), or, with the static dispatch
+    (``static_dispatch``), runs all experts as one GEMM and weighs their outputs per row.
     """
 
     routed = True
@@ -339,7 +365,12 @@ class MoELinear(nn.Module):
         rows = x.reshape(-1, self.in_features)
         idx = route.topk_idx.reshape(-1, route.topk_idx.shape[-1])
         w = route.topk_weight.reshape(idx.shape).to(x.dtype)
-        out = dispatch(rows, idx, w, self.num_experts, self.out_features, self.expert, _row_mask(route))
+        if static_dispatch(rows):
+            every = F.linear(rows, self.weight.flatten(0, 1), self.bias.flatten())  # (R, E * out): all experts
+            mix = expert_weights(idx, w, self.num_experts, _row_mask(route)).unsqueeze(1)  # (R, 1, E)
+            out = torch.bmm(mix, every.view(rows.shape[0], self.num_experts, self.out_features)).squeeze(1)
+        else:
+            out = dispatch(rows, idx, w, self.num_experts, self.out_features, self.expert, _row_mask(route))
         return out.view(*x.shape[:-1], self.out_features)
 
 
@@ -348,7 +379,9 @@ class MoEFFN(nn.Module):
 
     Each expert owns its LayerNorm, as in the SAME release, so SAME checkpoints map one-to-one and a dense FFN
     upcycles exactly (the renormalised top-k weights sum to 1). Rows are grouped by expert and each expert runs
-    once on its rows: ``k`` times the dense FFN work whatever ``E`` is. Padding rows (``mask``) are skipped.
+    once on its rows: ``k`` times the dense FFN work whatever ``E`` is. Padding rows (``mask``) are skipped (zeros).
+    With the static dispatch (``static_dispatch``) per-sample routing runs each of the k choices over all tokens
+    (``_forward_samples``) and token routing every expert over every row (``dispatch_static``).
     """
 
     routed = True
@@ -369,6 +402,9 @@ class MoEFFN(nn.Module):
         """``x`` (B, L, H); per-sample ``route`` (B, k) applies to all of a sample's tokens; ``mask`` (B, L)."""
         route = _needed(route)
         idx, w = route.topk_idx, route.topk_weight
+        static = static_dispatch(x)
+        if idx.dim() == 2 and static:
+            return self._forward_samples(x, idx, w.to(x.dtype), mask)
         if idx.dim() == 2:  # per sample -> every token inherits its sample's experts
             idx = idx.unsqueeze(1).expand(-1, x.shape[1], -1)
             w = w.unsqueeze(1).expand(-1, x.shape[1], -1)
@@ -376,11 +412,25 @@ class MoEFFN(nn.Module):
             mask = route.mask if route.mask is not None else mask
         k = idx.shape[-1]
         row_mask = None if mask is None else mask.reshape(-1)
-        out = dispatch(
-            x.reshape(-1, self.hidden_size), idx.reshape(-1, k), w.reshape(-1, k).to(x.dtype),
-            self.num_experts, self.hidden_size, self.expert, row_mask,
-        )
-        return out.view_as(x)
+        args = (x.reshape(-1, self.hidden_size), idx.reshape(-1, k), w.reshape(-1, k).to(x.dtype), self.num_experts)
+        if static:
+            return dispatch_static(*args, self.expert, row_mask).view_as(x)
+        return dispatch(*args, self.hidden_size, self.expert, row_mask).view_as(x)
+
+    def _forward_samples(self, x: Tensor, idx: Tensor, w: Tensor, mask: Tensor | None) -> Tensor:
+        """Per-sample routing with static shapes: for each of the k choices, every sample's tokens (B, L, H) go
+        through the expert it chose, the projections as batched matmuls of per-sample weights (``_PerSampleExperts``
+        with one expert of weight 1 per sample). Padding tokens (``mask``) come out as zeros, as in ``dispatch``."""
+        one = w.new_ones(idx.shape[0], 1)
+        out = None
+        for j in range(idx.shape[1]):
+            chosen = idx[:, j : j + 1]
+            h = F.gelu(_PerSampleExperts.apply(x, self.fc1.weight, self.fc1.bias, chosen, one))
+            h = _PerSampleExperts.apply(h, self.fc2.weight, self.fc2.bias, chosen, one)
+            y = self.norm.per_sample(chosen.squeeze(1), x + self.dropout(h)) * w[:, j, None, None]
+            out = y if out is None else out + y
+        assert out is not None  # top_k >= 1 (MoEConfig)
+        return out if mask is None else out.masked_fill(~mask.unsqueeze(-1), 0.0)
 
 
 class ExpertLayerNorm(nn.Module):
@@ -394,6 +444,11 @@ class ExpertLayerNorm(nn.Module):
 
     def expert(self, e: int, x: Tensor) -> Tensor:
         return F.layer_norm(x, x.shape[-1:], self.weight[e], self.bias[e], self.eps)
+
+    def per_sample(self, experts: Tensor, x: Tensor) -> Tensor:
+        """Sample ``b``'s tokens ``x[b]`` (B, L, H) through expert ``experts[b]``'s LayerNorm."""
+        scale, shift = self.weight.index_select(0, experts), self.bias.index_select(0, experts)
+        return F.layer_norm(x, x.shape[-1:], None, None, self.eps) * scale.unsqueeze(1) + shift.unsqueeze(1)
 
 
 def _needed(route: RoutingInfo | None) -> RoutingInfo:
@@ -439,6 +494,32 @@ def dispatch(
     return out
 
 
+def expert_weights(idx: Tensor, weight: Tensor, num_experts: int, row_mask: Tensor | None = None) -> Tensor:
+    """(rows, k) decisions -> (rows, E): each row's weight on every expert, 0 where not chosen or masked."""
+    dense = torch.zeros(idx.shape[0], num_experts, dtype=weight.dtype, device=weight.device).scatter_add(1, idx, weight)
+    return dense if row_mask is None else dense.masked_fill(~row_mask.unsqueeze(1), 0.0)
+
+
+def dispatch_static(
+    rows: Tensor,
+    idx: Tensor,
+    weight: Tensor,
+    num_experts: int,
+    expert_fn: Any,
+    row_mask: Tensor | None = None,
+) -> Tensor:
+    """``dispatch``'s result with static shapes: every expert runs on every row and its output is weighed by the
+    row's weight on it (``expert_weights``: 0 where not chosen, and on masked rows), so nothing waits for the device;
+    E / k times the expert work of ``dispatch``. The outputs are summed in expert order, as ``dispatch`` adds them."""
+    mix = expert_weights(idx, weight, num_experts, row_mask)
+    out = None
+    for e in range(num_experts):
+        y = expert_fn(e, rows) * mix[:, e, None]
+        out = y if out is None else out + y
+    assert out is not None  # num_experts >= 1
+    return out
+
+
 def expert_parameters(module: nn.Module) -> list[tuple[str, nn.Parameter]]:
     """Every stacked expert tensor ``(E, ...)`` under ``module``, by qualified name (parameter counts, upcycling)."""
     found = []
@@ -463,5 +544,8 @@ __all__ = [
     "balance_objective",
     "combine_balance",
     "dispatch",
+    "dispatch_static",
     "expert_parameters",
+    "expert_weights",
+    "static_dispatch",
 ]

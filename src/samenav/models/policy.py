@@ -14,8 +14,9 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Mapping
-from typing import Any
+from typing import Any, TypeVar
 
+import numpy as np
 import torch
 from torch import Tensor, nn
 
@@ -28,6 +29,7 @@ from .moe import INIT_STD, MoEConfig, Router, combine_balance
 from .routing import RoutingFeature
 
 log = logging.getLogger(__name__)
+Mask = TypeVar("Mask", Tensor, np.ndarray)  # a bool mask on the device (policy) or on the host (graph memory)
 
 NAV_TYPE_VIEW, NAV_TYPE_CANDIDATE, NAV_TYPE_OBJECT = 0, 1, 2  # DUET's nav-type embedding rows
 BOX_FEAT_DIM = 3  # [h/H, w/W, area]; views use [1, 1, 1]
@@ -102,9 +104,10 @@ class CrossModalBranch(nn.Module):
         self.router = Router(hidden_size, moe.num_experts, moe.top_k) if moe.state_adaptive else None
 
     def forward(self, x: Tensor, mask: Tensor, text: TextState, self_attn_mask: Tensor | None = None,
-                read: Tensor | None = None) -> tuple[Tensor, dict[str, RoutingInfo]]:
+                read: Tensor | None = None, read_size: int | None = None) -> tuple[Tensor, dict[str, RoutingInfo]]:
         """``read`` (B, L) bool: the tokens whose outputs the heads use; the last layer computes only those
-        (``CrossModalLayer``'s ``readout``), the others come back as zeros. None = every token."""
+        (``CrossModalLayer``'s ``readout``), the others come back as zeros. None = every token. ``read_size``: the
+        most ``read`` tokens of any sample, when the caller counted them on the host (``readout_index``)."""
         routing: dict[str, RoutingInfo] = {}
         route = None
         if self.router is not None and self.routing_feature is not None:
@@ -112,7 +115,8 @@ class CrossModalBranch(nn.Module):
             routing[self.name] = route
         last = len(self.layers) - 1
         for i, layer in enumerate(self.layers):
-            readout = readout_index(read) if i == last and read is not None and layer.supports_readout else None
+            readout = (readout_index(read, read_size) if i == last and read is not None and layer.supports_readout
+                       else None)
             x, token_route = layer(x, mask, text.embeds, text.mask, self_attn_mask, route, text.cache, readout)
             if token_route is not None:
                 routing[f"{self.name}.{i}"] = _flatten_rows(token_route)
@@ -183,6 +187,27 @@ def dynamic_fusion(
     fused = global_logits + neighbour_scores + torch.where(others, backtrack, zero)
     fused = torch.cat([fused[:, :1] + local_logits[:, :1], fused[:, 1:]], dim=1)
     return global_logits, local_logits, fused
+
+
+def head_reads(gmap_mask: Mask, gmap_visited: Mask, local_nav_mask: Mask, local_mask: Mask,
+               num_views: int) -> tuple[Mask, Mask]:
+    """The tokens whose last-layer outputs the heads read, (B, N) and (B, 1 + L) bool: map node 0 (stop, fusion
+    weight) and the unvisited nodes; the local stop token, the candidate views and the real objects.
+
+    The same code runs on the policy's device tensors and on the graph memory's host arrays (numpy), so the
+    memory counts the readout widths (``NavInputs.read_sizes``) by the very rule the policy applies.
+    """
+    first_obj = 1 + num_views
+    g_read = gmap_mask & ~gmap_visited
+    l_read = local_nav_mask | False  # a new array, numpy's or torch's
+    l_read[:, first_obj:] |= local_mask[:, first_obj:]
+    g_read[:, 0] = l_read[:, 0] = True
+    return g_read, l_read
+
+
+def read_sizes(reads: tuple[Mask, Mask]) -> tuple[int, int]:
+    """``NavInputs.read_sizes`` of host masks from ``head_reads``: the most tokens any sample reads per branch."""
+    return int(reads[0].sum(1).max()), int(reads[1].sum(1).max())
 
 
 def _zero_touch(*modules: nn.Module | None) -> Tensor | float:
@@ -307,18 +332,17 @@ class SAMEPolicy(nn.Module):
         gb, lb = self.global_branch, self.local_branch
         g_x = nav.gmap_embeds + gb.step_embeddings(nav.gmap_step_ids) + gb.pos_embeddings(nav.gmap_pos_fts)
         graph_bias = gb.graph_bias(nav.gmap_pair_dists.unsqueeze(-1).to(g_x.dtype)).squeeze(-1)
-        # the heads read node 0 (stop, fusion weight) and the unvisited nodes; the stop token, the candidate views
-        # and the objects of the panorama: the last layer of each branch computes only those
+        # the last layer of each branch computes only the tokens the heads read (head_reads), sized by the counts
+        # the graph memory made on the host (NavInputs.read_sizes) or, without them, read from the device
         first_obj = 1 + nav.num_views
-        g_read = nav.gmap_mask & ~nav.gmap_visited
-        l_read = nav.local_nav_mask.clone()
-        l_read[:, first_obj:] |= nav.local_mask[:, first_obj:]
-        g_read[:, 0] = l_read[:, 0] = True
+        g_read, l_read = head_reads(nav.gmap_mask, nav.gmap_visited, nav.local_nav_mask, nav.local_mask,
+                                    nav.num_views)
+        g_size, l_size = nav.read_sizes if nav.read_sizes is not None else (None, None)
         if not self.readout:
             g_read = l_read = None
-        g_out, g_routing = gb(g_x, nav.gmap_mask, text, biased_key_mask(nav.gmap_mask, graph_bias), g_read)
+        g_out, g_routing = gb(g_x, nav.gmap_mask, text, biased_key_mask(nav.gmap_mask, graph_bias), g_read, g_size)
         l_x = nav.local_embeds + lb.pos_embeddings(nav.local_pos_fts)
-        l_out, l_routing = lb(l_x, nav.local_mask, text, read=l_read)
+        l_out, l_routing = lb(l_x, nav.local_mask, text, read=l_read, read_size=l_size)
 
         fuse_weight = torch.sigmoid(self.fuse_head(torch.cat([g_out[:, 0], l_out[:, 0]], dim=-1)))
         global_logits, local_logits, fused_logits = dynamic_fusion(
@@ -372,4 +396,6 @@ __all__ = [
     "LocalBranch",
     "SAMEPolicy",
     "dynamic_fusion",
+    "head_reads",
+    "read_sizes",
 ]
