@@ -18,6 +18,8 @@ from omegaconf import DictConfig
 from samenav import CONF_DIR
 
 FULL_ERROR = "HYDRA_FULL_ERROR"  # Hydra re-raises instead of printing its own (multi-line) report when it is set
+# Config-group options that a Hydra plugin brings, and the extra of pyproject.toml that installs it
+PLUGIN_OPTIONS = {"hydra/launcher": {"submitit_slurm": "slurm", "submitit_local": "slurm"}}
 
 
 def _first_line(err: BaseException | None) -> str:
@@ -50,6 +52,10 @@ def describe_override_error(err: BaseException, overrides: Sequence[str]) -> str
         return f"override {err.override!r}: expected GROUP=OPTION or KEY=VALUE ({text})"
     if isinstance(err, MissingConfigException) and err.missing_cfg_file and "/" in err.missing_cfg_file:
         group, option = err.missing_cfg_file.rsplit("/", 1)
+        extra = PLUGIN_OPTIONS.get(group, {}).get(option)
+        if extra is not None:
+            return (f"override {_named(overrides, group)!r}: {group} option {option!r} comes with a Hydra plugin "
+                    f"that is not installed: pip install -e \".[{extra}]\"")
         if err.options:
             return (f"override {_named(overrides, group)!r}: {group} has no option {option!r}; expected one of "
                     f"{', '.join(err.options)}")

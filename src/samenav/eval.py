@@ -68,6 +68,7 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
         build_datamodule,
         check_features,
         check_writable,
+        require_cuda,
         run_record,
         set_compute,
         write_hydra_files,
@@ -76,6 +77,7 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
     started = time.time()
     if cfg.policy not in POLICIES:
         raise ConfigError(f"policy must be one of {', '.join(POLICIES)}, got {cfg.policy!r}")
+    require_cuda("device", str(cfg.get("device", "auto")))  # before the data is read or anything written
     out = Path(cfg.paths.output_dir)
     torch.manual_seed(int(cfg.seed))
     set_compute(cfg)

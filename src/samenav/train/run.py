@@ -290,6 +290,15 @@ def write_hydra_files(out: Path, cfg: DictConfig) -> None:
         write_atomically(out / HYDRA_DIR / name, lambda f, text=text: f.write(text.encode()))
 
 
+def require_cuda(key: str, value: str) -> None:
+    """``trainer=gpu|ddp`` / ``device=cuda`` on a machine where torch sees no CUDA device: one line that says why
+    and what to do, before anything is written (Lightning's own "No supported gpu backend found!" names no fix)."""
+    if value.split(":")[0] in ("gpu", "cuda") and not torch.cuda.is_available():
+        build = f"built for CUDA {torch.version.cuda}" if torch.version.cuda else "a CPU-only build"
+        raise ConfigError(f"{key}={value} but torch sees no CUDA device (torch {torch.__version__}, {build}): use "
+                          "trainer=cpu / device=cpu here, or install the torch build for your CUDA first (README)")
+
+
 def eval_device(cfg: DictConfig) -> torch.device:
     accel = str(OmegaConf.select(cfg, "trainer.accelerator", default="cpu"))
     return torch.device("cuda" if accel in ("gpu", "cuda", "auto") and torch.cuda.is_available() else "cpu")
@@ -333,6 +342,7 @@ def build_trainer(cfg: DictConfig, module: L.LightningModule, ckpt: Path | None)
     except ValueError as err:
         raise ConfigError(str(err)) from None
     loggers = _instantiate_all(cfg.get("logger"), "logger")
+    require_cuda("trainer.accelerator", str(cfg.trainer.get("accelerator", "auto")))
     trainer: L.Trainer = instantiate_checked(cfg.trainer, "trainer", callbacks=callbacks, logger=loggers or False,
                                              plugins=_plugins(cfg))  # fmt: skip
     try:
