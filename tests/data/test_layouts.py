@@ -111,6 +111,27 @@ def test_same_lmdb_objects_are_the_hdf5_ones(worlds: dict[str, Path], tiny_world
         hdf5.close()
 
 
+def test_lmdb_view_features_are_written_and_read(tiny_world: Path, tmp_path: Path) -> None:
+    """Any feature path may name an LMDB folder (the release's ``MP3D_habitat_clip_b16.lmdb``): the world writes
+    its views there, the check passes, and the views read back as the HDF5 ones."""
+    import numpy as np
+
+    from samenav.sim.features import FeatureStore
+    from samenav.world import generate
+
+    views = "features/img_features/MP3D_habitat_clip_b16.lmdb"
+    layout = {**DataLayout.preset("same", "/").config(), "view_features": views}
+    root = generate("tiny", tmp_path / "w", seed=0, layout=layout)
+    assert (root / views / "data.mdb").is_file()
+    assert main([str(root), "layout=same", f"layout.view_features={views}", "tasks=r2r", "splits=val_unseen"]) == 0
+    lmdb, hdf5 = FeatureStore(root / views), FeatureStore(DataLayout(tiny_world).path("view_features"))
+    keys = sorted(hdf5.file)
+    assert sorted(lmdb.file) == keys
+    for key in keys:
+        scan, _, vp = key.rpartition("_")
+        np.testing.assert_array_equal(lmdb[scan, vp], hdf5[scan, vp])
+
+
 @pytest.mark.slow
 def test_one_step_on_the_same_layout(worlds: dict[str, Path], tmp_path: Path) -> None:
     """``data.root=D data/layout=same``: one SOON training step and the final evaluation of REVERIE and SOON read
