@@ -46,6 +46,9 @@ def test_view_features_from_lmdb(tmp_path: Path) -> None:
     assert FeatureStore(path).feature_dim == 12 and ("scanA", "vp2") in store and ("scanA", "nope") not in store
     with pytest.raises(KeyError, match=r"MP3D_habitat_clip_b16.lmdb: no view features for key 'scanA_nope'"):
         store["scanA", "nope"]
+    bare = {b"data": feats["scanA_vp2"].tobytes(), b"type": "float32", b"shape": [36, 12]}  # no msgpack-numpy tag
+    assert np.array_equal(FeatureStore(_release_db(tmp_path / "bare.lmdb", {"scanA_vp2": bare}))["scanA", "vp2"],
+                          feats["scanA_vp2"])  # fmt: skip
     clone = pickle.loads(pickle.dumps(store))  # spawned dataloader workers reopen the database themselves
     np.testing.assert_array_equal(clone["scanA", "vp0"], feats["scanA_vp0"][:, :8])
     store.close()

@@ -189,9 +189,9 @@ class ObjectStore(_FileCache):
     def feature_dim(self) -> int:
         if self.dim is None:
             first = next(iter(self.file.values()), None)
-            if isinstance(first, Mapping):  # an LMDB record
+            if isinstance(first, Mapping):  # an LMDB record (a malformed one is named when it is read)
                 first = first.get("fts")
-            self.dim = 0 if first is None else int(first.shape[1])
+            self.dim = int(np.shape(first)[1]) if first is not None and np.ndim(first) == 2 else 0
         return self.dim
 
     def _load(self, key: str) -> ObjectFeatures:

@@ -16,6 +16,7 @@ instead of an ``h5py.File``; ``LMDBWriter`` writes one (the procedural world's `
 
 from __future__ import annotations
 
+import contextlib
 import os
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
@@ -25,6 +26,7 @@ from typing import Any
 import lmdb
 import msgpack
 import msgpack_numpy
+import numpy as np
 
 __all__ = ["LMDB_DATA", "LMDBFile", "LMDBWriter", "is_lmdb", "pack", "unpack"]
 
@@ -84,9 +86,18 @@ def pack(value: Any) -> bytes:
     return msgpack.packb(value, default=msgpack_numpy.encode, use_bin_type=True)
 
 
+def _decode(obj: Any) -> Any:
+    """msgpack-numpy's arrays, and the bare ``{data, type, shape}`` map the release's view reader also accepts
+    (``np.frombuffer(v[b'data'], v[b'type']).reshape(v[b'shape'])``)."""
+    obj = msgpack_numpy.decode(obj)
+    if isinstance(obj, dict) and obj.keys() == {b"data", b"type", b"shape"}:
+        return np.frombuffer(obj[b"data"], dtype=np.dtype(obj[b"type"])).reshape(obj[b"shape"])
+    return obj
+
+
 def unpack(raw: bytes, where: str) -> Any:
     try:
-        return msgpack.unpackb(raw, object_hook=msgpack_numpy.decode, raw=False)
+        return msgpack.unpackb(raw, object_hook=_decode, raw=False)
     except (ValueError, TypeError, msgpack.UnpackException) as err:
         raise ValueError(f"{where}: not a msgpack value ({err})") from None
 
@@ -130,7 +141,8 @@ class LMDBFile(Mapping[str, Any]):
 
     def __del__(self) -> None:  # a store dropped without close() gives its share of the environment back
         if getattr(self, "_closed", True) is False:
-            self.close()
+            with contextlib.suppress(Exception):  # at interpreter exit the module may be half torn down
+                self.close()
 
 
 class LMDBWriter:
