@@ -19,7 +19,7 @@ compared then. Report process CPU time ratios on a loaded machine: wall time the
 
     python benchmarks/bench_speedup.py [--baseline SRC | --base-commit REV] [--rounds N] [--iterations N]
         [--workload tiny|duet_256] [--moe ROUTING/POSITION] [--compare-dispatch]
-        -> benchmarks/results/speedup.json (speedup_<workload>.json, speedup_dispatch_<workload>.json)
+        -> benchmarks/results/speedup[_dispatch][_<workload>][_<routing>_<position>].json
 """
 
 from __future__ import annotations
@@ -293,6 +293,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
               "current_dispatch": "static" if args.compare_dispatch else "default", **result}  # fmt: skip
     stem = RESULTS.stem + ("_dispatch" if args.compare_dispatch else "")
     stem += "" if args.workload == "tiny" and not args.compare_dispatch else f"_{args.workload}"
+    stem += "" if args.moe is None else "_" + moe_text.replace("/", "_")  # one file per non-default MoE
     path = RESULTS.with_name(stem + RESULTS.suffix)
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(result, indent=2) + "\n")
