@@ -88,7 +88,8 @@ def test_a_killed_run_resumes_to_the_uninterrupted_metrics(reference, fast_overr
     killed = launch(run, fast_overrides, moment, step, tmpdir=tmpdir)
     assert killed.returncode == status, killed.stderr[-3000:]
     if status == SIGTERM_EXIT:  # one line naming how to resume, no traceback
-        assert "terminated (SIGTERM); resume with ckpt_path=last" in killed.stderr
+        assert killed.stderr.count("terminated (SIGTERM); resume with ckpt_path=last") == 1  # the console: once
+        assert "terminated (SIGTERM); resume with ckpt_path=last" in (run / "train.log").read_text()  # the log too
         assert "Traceback" not in killed.stderr
         assert read_metrics(run / "metrics.json")["run"]["status"] == "interrupted"
     # nothing truncated under a final name, nothing left in $TMPDIR
@@ -132,5 +133,6 @@ def test_a_refused_relaunch_leaves_every_file_of_the_folder_as_it_was(reference_
     assert proc.returncode == 2, proc.stderr[-3000:]
     why = f"is in use by another run (pid {os.getpid()})" if held else "holds a finished run"
     assert f"error: run folder {reference_run} {why}" in proc.stderr and "Traceback" not in proc.stderr
+    assert proc.stderr.count(why) == 1, proc.stderr[-3000:]  # said once, as the error: line
     assert after.keys() == before.keys()
     assert [name for name in before if after[name] != before[name]] == []  # .hydra/*, train.log, .lock included

@@ -126,4 +126,12 @@ def drop_run_logs() -> None:
         handler.drop()
 
 
-__all__ = ["LOCK_FILE", "RunLock", "RunLogHandler", "claim_run_logs", "drop_run_logs"]
+def log_to_run_files(logger: logging.Logger, msg: str) -> None:
+    """An error the command prints itself (its ``error:`` line) goes to the run's log files only, so the console
+    shows it once."""
+    record = logger.makeRecord(logger.name, logging.ERROR, __file__, 0, "%s", (msg,), None)
+    for handler in list(_HANDLERS):
+        handler.handle(record)
+
+
+__all__ = ["LOCK_FILE", "RunLock", "RunLogHandler", "claim_run_logs", "drop_run_logs", "log_to_run_files"]

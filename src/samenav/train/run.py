@@ -42,7 +42,7 @@ from samenav.train.checkpoints import (
 )
 from samenav.train.compute import configure as configure_compute
 from samenav.train.evaluate import evaluate_policy
-from samenav.train.lock import RunLock, claim_run_logs, drop_run_logs
+from samenav.train.lock import RunLock, claim_run_logs, drop_run_logs, log_to_run_files
 from samenav.train.module import NavLightningModule
 from samenav.train.results import RUN_KEY, atomic_write_json, mark_failed, provenance, read_metrics, write_metrics
 from samenav.train.schedule import check_optimization
@@ -534,7 +534,7 @@ def run_command(body: Callable[[DictConfig], Any], cfg: DictConfig) -> int:
         return _terminated(cfg)
     except SamenavRunError as err:
         drop_run_logs()  # stopped before claiming its folder: a refused run leaves that folder's log as it was
-        log.error("%s", err)
+        log_to_run_files(log, str(err))
         print(f"error: {err}", file=sys.stderr)
         return err.exit_code
     except SIGTERMException:  # a SystemExit without a code, which would exit 0
@@ -544,7 +544,7 @@ def run_command(body: Callable[[DictConfig], Any], cfg: DictConfig) -> int:
 
 def _terminated(cfg: DictConfig) -> int:
     msg = f"terminated (SIGTERM); resume with ckpt_path=last hydra.run.dir={cfg.paths.output_dir}"
-    log.error("%s", msg)
+    log_to_run_files(log, msg)
     print(f"error: {msg}", file=sys.stderr)
     return EXIT_SIGTERM
 
