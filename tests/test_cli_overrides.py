@@ -85,3 +85,27 @@ def test_key_value_arguments_have_one_parser() -> None:
                           (["root", "c=1"], "unknown option 'c'; valid options: a, b.")]:  # fmt: skip
         with pytest.raises(ValueError, match="^" + message.replace("[", r"\[").replace(".", r"\.")):
             parse_key_values(argv, usage, ("a", "b."))
+
+
+@pytest.mark.parametrize(("override", "message"), [
+    ("trainer.max_steps=abc", "trainer.max_steps='abc': expected int"),
+    ("trainer.max_steps=3.5", "trainer.max_steps=3.5: expected int"),  # Lightning itself would take it
+    ("trainer.log_every_n_steps=often", "trainer.log_every_n_steps='often': expected Optional[int]"),
+])  # fmt: skip
+def test_a_trainer_value_of_the_wrong_type_names_its_key(override: str, message: str) -> None:
+    from samenav.errors import ConfigError
+    from samenav.train.run import instantiate_checked
+
+    cfg = compose_config("train", ["profile=smoke", override])
+    with pytest.raises(ConfigError) as caught:
+        instantiate_checked(cfg.trainer, "trainer", check_types=True)
+    assert str(caught.value) == message
+
+
+@pytest.mark.parametrize("trainer", ["cpu", "cpu_ddp", "ddp", "default", "gpu"])
+@pytest.mark.parametrize("profile", ["smoke", "quick", "full"])
+def test_every_shipped_trainer_passes_the_type_check(trainer: str, profile: str) -> None:
+    from samenav.train.run import _mistyped
+
+    cfg = compose_config("train", [f"profile={profile}", f"trainer={trainer}"])
+    assert _mistyped(cfg.trainer, "trainer") is None

@@ -16,6 +16,8 @@ import signal
 import sys
 import threading
 import time
+import types
+import typing
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from pathlib import Path
@@ -73,11 +75,15 @@ def run_record(cfg: DictConfig) -> dict[str, Any]:
     }
 
 
-def instantiate_checked(node: Any, key: str, **kwargs: Any) -> Any:
+def instantiate_checked(node: Any, key: str, check_types: bool = False, **kwargs: Any) -> Any:
     """``hydra.utils.instantiate`` whose failures surface as the samenav error the constructor raised, or as a
-    ``ConfigError`` naming the config key (Hydra wraps them in ``InstantiationException``)."""
+    ``ConfigError`` naming the config key (Hydra wraps them in ``InstantiationException``). ``check_types`` first
+    checks the node's scalars against the constructor's type hints, for constructors that store a value of the
+    wrong type without complaint (Lightning's Trainer takes ``max_steps=3.5``)."""
     from hydra.errors import InstantiationException
 
+    if check_types and (wrong := _mistyped(node, key)):
+        raise ConfigError(wrong)
     try:
         return instantiate(node, **kwargs)
     except InstantiationException as err:
@@ -88,7 +94,45 @@ def instantiate_checked(node: Any, key: str, **kwargs: Any) -> Any:
             first = str(cause).splitlines()[0] if str(cause) else type(cause).__name__
             raise ConfigError(f"{key}: {first} -- it is optional: logger=tensorboard|many need "
                               f"pip install -e \".[tensorboard]\"") from None
+        if isinstance(cause, TypeError) and (wrong := _mistyped(node, key)):
+            raise ConfigError(wrong) from None
         raise ConfigError(f"{key}: {cause if cause is not None else err}") from None
+
+
+def _admits(hint: Any, value: Any) -> bool:
+    """Whether a plain config value fits a constructor's type hint; hints it cannot judge (classes, containers)
+    admit everything, so only a clear mismatch (``max_steps=abc``) is named."""
+    origin = typing.get_origin(hint)
+    if origin is typing.Union or origin is types.UnionType:
+        return any(_admits(h, value) for h in typing.get_args(hint))
+    if origin is typing.Literal:
+        return value in typing.get_args(hint)
+    if hint is type(None):
+        return value is None
+    if hint in (int, float):  # YAML's 1 is an int where a float is asked; a bool is no number
+        return isinstance(value, (int, float) if hint is float else int) and not isinstance(value, bool)
+    if hint in (bool, str):
+        return isinstance(value, hint)
+    return True
+
+
+def _mistyped(node: Any, key: str) -> str | None:
+    """The first scalar of ``node`` whose value its ``_target_``'s signature rules out, as ``key.name=value:
+    expected hint``."""
+    from hydra.utils import get_object
+
+    try:
+        target = get_object(node._target_)
+        hints = typing.get_type_hints(target.__init__ if isinstance(target, type) else target)
+    except Exception:  # no hints to judge by: the caller reports the constructor's own error
+        return None
+    for name, value in OmegaConf.to_container(node, resolve=True).items():
+        if name in hints and (value is None or isinstance(value, (bool, int, float, str))) \
+                and not _admits(hints[name], value):  # fmt: skip
+            hint = hints[name]
+            return f"{key}.{name}={value!r}: expected {hint.__name__ if isinstance(hint, type) else hint}".replace(
+                "typing.", "")
+    return None
 
 
 def build_datamodule(cfg: DictConfig) -> NavDataModule:
@@ -343,8 +387,8 @@ def build_trainer(cfg: DictConfig, module: L.LightningModule, ckpt: Path | None)
         raise ConfigError(str(err)) from None
     loggers = _instantiate_all(cfg.get("logger"), "logger")
     require_cuda("trainer.accelerator", str(cfg.trainer.get("accelerator", "auto")))
-    trainer: L.Trainer = instantiate_checked(cfg.trainer, "trainer", callbacks=callbacks, logger=loggers or False,
-                                             plugins=_plugins(cfg))  # fmt: skip
+    trainer: L.Trainer = instantiate_checked(cfg.trainer, "trainer", check_types=True, callbacks=callbacks,
+                                             logger=loggers or False, plugins=_plugins(cfg))  # fmt: skip
     try:
         check_optimization(cfg.optim, cfg.get("lr_schedule"), trainer)
     except ValueError as err:
