@@ -8,8 +8,8 @@ privileged reference follower and of a seeded random waypoint choice with each p
 only the candidates differ). Writes ``waypoints.pt`` (``LearnedPredictor.load``), ``metrics.json`` and
 ``checkpoints/last.ckpt`` into the run folder (``outputs/waypoints/runs/<time>``).
 
-A command over the simulator's networks, the world and the run life cycle, so it lives with training (it was
-``samenav.sim.continuous.train_waypoints``, where it imported the layers above the simulator).
+A command over the simulator's networks, the world and the run life cycle, so it lives with training, above the
+layers it uses (the network itself stays in ``samenav.sim.continuous``).
 
 Examples::
 
