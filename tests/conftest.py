@@ -8,10 +8,11 @@ from, and a finished run's folder built from them (tests/train, tests/pretrain a
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import pytest
+import torch
 
 SMOKE = [
     "profile=smoke",
@@ -59,3 +60,13 @@ def smoke_run(smoke_overrides: list[str], tmp_path_factory: pytest.TempPathFacto
         return out
 
     return run
+
+
+@pytest.fixture
+def one_torch_thread() -> Iterator[None]:
+    """Tiny models gain nothing from intra-op threads, and on a busy machine every op would wait for the pool
+    (tests/models uses it for every test, tests/agent/test_rollout_syncs.py too)."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)

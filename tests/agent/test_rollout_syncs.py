@@ -105,13 +105,7 @@ CONFIGS = [None, ("multi", "query"), ("multi", "ffn"), ("token", "query"), ("tok
 STEPS = 4  # every step takes the same code path: a few show it
 
 
-@pytest.fixture(autouse=True)
-def one_torch_thread() -> Iterator[None]:
-    """The counter dispatches every op through Python; a thread pool would only add waits on a busy machine."""
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")  # the counter dispatches every op through Python
 
 
 @pytest.fixture(scope="module")
