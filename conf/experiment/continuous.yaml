@@ -2,9 +2,9 @@
 # Table 5 (tab:continuous) and the supplementary full-results table: the Table 4 SAME checkpoint, evaluated zero-shot
 # in the continuous environment (R2R-CE, continuous ObjectNav) through a waypoint predictor. Training is Table 4's
 # SAME row; its runs are reused by `make reproduce-tables`, nothing is trained twice there.
-#   python -m samenav.train +experiment=continuous    # = +experiment=main (SAME), r2r_ce in the evaluated tasks
-# The continuous environment does not exist yet: until it does the trainer evaluates only the discrete tasks and the
-# tables show the continuous cells as "not yet available".
+#   python -m samenav.train +experiment=continuous    # = +experiment=main (SAME)
+# The seven-task data config evaluates r2r_ce and objnav_ce (samenav.sim.continuous) beside the discrete tasks, so
+# every such run writes the continuous cells.
 defaults:
   - main
   - _self_
