@@ -5,7 +5,8 @@ source (MLM / MRC / SAP on R2R, OG on REVERIE), backward, AdamW step. ``mix`` is
 mix (``proxy.tasks`` 1:1:1:1; OG only on REVERIE batches), from the per-task times weighted by how often each task
 runs. The fine-tuning iteration is training's: DAgger's teacher-forced and sampled rollouts as one rollout of both
 copies of the batch, backward, AdamW step. All on the generated tiny world (or ``--world``), dense models,
-``--threads`` torch threads (1 = one rank of the two-rank ``quick`` profiles).
+``--threads`` torch threads (1 = one rank of the two-rank ``quick`` profiles). Times are the process's CPU time
+(``time.process_time``), so the ratios hold on a machine shared with other jobs.
 
     python benchmarks/bench_pretrain.py [--world DIR] [--repeats N] [--sizes tiny small paper] [--threads 1]
         -> benchmarks/results/pretrain.json
@@ -58,10 +59,10 @@ def measure(root: Path, mrc_targets: Path, size: str, repeats: int) -> dict[str,
 
     def step(fn) -> float:
         optimizer.zero_grad(set_to_none=True)
-        start = time.perf_counter()
+        start = time.process_time()  # CPU time of this process: on a shared machine wall time measures the load
         fn().backward()
         optimizer.step()
-        return time.perf_counter() - start
+        return time.process_time() - start
 
     out: dict[str, Any] = {"params_m": round(sum(p.numel() for p in policy.parameters()) / 1e6, 2)}
     for task, source in SOURCE.items():
@@ -106,7 +107,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     torch.set_num_threads(args.threads)
     results: dict[str, Any] = {"torch": torch.__version__, "threads": torch.get_num_threads(), "cpus": os.cpu_count(),
                                "load_avg_1min": os.getloadavg()[0], "batch": BATCH, "repeats": args.repeats,
-                               "sizes": {}}  # fmt: skip
+                               "clock": "process CPU time", "sizes": {}}  # fmt: skip
     with tempfile.TemporaryDirectory() as tmp:
         root = args.world
         if root is None:
