@@ -111,3 +111,17 @@ def test_mixed_code_versions_are_refused_unless_allowed(specs, write_full_run, t
     assert not results.exists()
     summary = reproduce(Options(**{**opts.__dict__, "allow_mixed_versions": True}), log=lambda _: None)
     assert (results / "smoke" / "balance.md").is_file() and summary.tables
+
+
+def test_a_mix_in_another_table_does_not_block_the_selected_one(specs, write_full_run, tmp_path: Path) -> None:
+    write_full_run("balance", "lambda_0_2", 0, 0.3)
+    other = {"commit": "b" * 40, "dirty": False, "version": "b" * 12}
+    write_full_run("moe_routing", "same", 0, 0.5, code=other)  # balance now mixes two versions
+    results = tmp_path / "results"
+    opts = Options(profile="smoke", seeds=(0,), collect_only=True, runs_dir=tmp_path / "runs", results_dir=results,
+                   tables=("continuous",))  # fmt: skip
+    reproduce(opts, log=lambda _: None)
+    assert (results / "smoke" / "continuous.md").is_file()
+    assert not (results / "smoke" / "balance.md").exists()  # not selected, not written
+    index = (results / "smoke" / "README.md").read_text()
+    assert "(runs of 2 code versions)" in index.split("Table 7")[1].splitlines()[0]

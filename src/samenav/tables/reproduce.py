@@ -645,6 +645,8 @@ def write_index(
         done = st.count("done") + st.count("partial")
         written = (path.parent / f"{t.spec.id}.md").exists()  # a table never rendered for this profile: no link
         title = f"[{t.spec.title}]({t.spec.id}.md)" if written else f"{t.spec.title} (not rendered)"
+        if len(t.versions) > 1:
+            title += f" (runs of {len(t.versions)} code versions)"
         lines.append(
             f"| {title} | {done}/{len(st)} | {st.count('failed')} | {st.count('missing')} | "
             f"{held}/{len(t.claims)} | {format_duration(t.wall_time_s)} |"
@@ -697,9 +699,12 @@ def reproduce(opts: Options, log: Callable[[str], None] = print, command: str | 
             ensure_init(pretrained_init(opts), log)
         summary.ran = run_jobs(todo, opts, log)
     selected = opts.tables or tuple(specs)
-    try:  # every table is collected before any is written: a refused table overwrites nothing
+    # every table is collected before any is written: a refused table overwrites nothing. Tables not selected are
+    # only read for the index's line, so a mix of code versions there refuses nothing (the line says so)
+    try:
         collected = {t: collect_table(specs[t], opts.runs_dir, opts.profile, opts.seeds, recorded,
-                                      opts.allow_mixed_versions) for t in paper_order(specs)}  # fmt: skip
+                                      opts.allow_mixed_versions or t not in selected)
+                     for t in paper_order(specs)}  # fmt: skip
     except MixedVersionsError as e:
         raise BadInput(f"reproduce: {e}") from e
     kept = {r.path for t in collected.values() for rr in t.rows for r in rr.runs if r.recorded_in}
