@@ -96,6 +96,16 @@ def instrumented(timers: Timers, policy: torch.nn.Module, env: Any) -> Iterator[
                 setattr(owner, attr, own)
 
 
+def dagger_loss(policy: Any, env: Any, batch: list, generator: torch.Generator | None = None) -> tuple[Any, Any]:
+    """The loss of one DAgger iteration as training computes it, and the rollout: the teacher-forced (0.2) and
+    sampled (1.0) rollouts of ``batch`` as one joint rollout of both copies, plus the balance loss at lambda 0.8."""
+    from samenav.agent.rollout import rollout
+
+    n = len(batch)
+    out = rollout(policy, env, batch * 2, mode=["teacher"] * n + ["sample"] * n, generator=generator)
+    return 0.2 * out.losses(slice(0, n))[0] + out.losses(slice(n, None))[0] + 0.8 * out.balance_loss, out
+
+
 def load_world(root: Path) -> tuple[Any, Any, list]:
     from samenav.data.layout import DataLayout
     from samenav.data.readers import read_episodes

@@ -94,7 +94,7 @@ def worker(world: Path, iterations: int, threads: int, profile: int, workload: s
         moe_module.STATIC_DISPATCH = DISPATCHES[dispatch]
     if workload == "duet_256":
         return duet_worker(iterations, moe)
-    from bench_rollout import load_world
+    from bench_rollout import dagger_loss, load_world
 
     import samenav
     from samenav.agent.rollout import rollout
@@ -107,11 +107,9 @@ def worker(world: Path, iterations: int, threads: int, profile: int, workload: s
     policy = build_policy("tiny", img_feat_dim=env.views.feature_dim, moe=moe).train()
     optim = torch.optim.AdamW(policy.parameters(), lr=1e-5)
     gen = torch.Generator().manual_seed(0)
-    modes = ["teacher"] * BATCH + ["sample"] * BATCH
 
     def train_iter() -> float:
-        out = rollout(policy, env, batch * 2, mode=modes, generator=gen)
-        loss = 0.2 * out.losses(slice(0, BATCH))[0] + out.losses(slice(BATCH, None))[0] + 0.8 * out.balance_loss
+        loss, _ = dagger_loss(policy, env, batch, gen)
         loss.backward()
         torch.nn.utils.clip_grad_norm_(policy.parameters(), 2.0)
         optim.step()

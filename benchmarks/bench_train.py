@@ -38,7 +38,7 @@ from typing import Any
 
 import numpy as np
 import torch
-from bench_rollout import Timers, instrumented, load_world
+from bench_rollout import Timers, dagger_loss, instrumented, load_world
 
 from samenav.train.compute import configure, matmul_precision
 
@@ -205,8 +205,7 @@ def measure_training(size: str, world: Path, moe: dict[str, Any] | None, repeats
     def train_iter(timers: Timers) -> float:
         with instrumented(timers, policy, env):
             start = time.perf_counter()
-            out = rollout(policy, env, batch * 2, mode=["teacher"] * BATCH + ["sample"] * BATCH, generator=gen)
-            loss = 0.2 * out.losses(slice(0, BATCH))[0] + out.losses(slice(BATCH, None))[0] + 0.8 * out.balance_loss
+            loss, out = dagger_loss(policy, env, batch, gen)
             t0 = time.perf_counter()
             loss.backward()
             timers.total["model.backward"] += time.perf_counter() - t0

@@ -111,9 +111,7 @@ def measure_step(name: str, device: torch.device, precision: str, repeats: int) 
 
 
 def measure_iteration(size: str, world: Path, device: torch.device, precision: str, repeats: int) -> dict[str, Any]:
-    from bench_rollout import load_world
-
-    from samenav.agent.rollout import rollout
+    from bench_rollout import dagger_loss, load_world
 
     _, env, episodes = load_world(world)
     rng = np.random.default_rng(0)
@@ -121,13 +119,11 @@ def measure_iteration(size: str, world: Path, device: torch.device, precision: s
     policy = build(CONFIG[size], {}, env.views.feature_dim, SAME_MOE).to(device)
     optim = torch.optim.AdamW(policy.parameters(), lr=1e-5)
     gen = torch.Generator().manual_seed(0)
-    modes = ["teacher"] * BATCH + ["sample"] * BATCH
     losses: list[torch.Tensor] = []
 
     def iteration() -> None:
         with autocast(device, precision):
-            out = rollout(policy, env, batch * 2, mode=modes, generator=gen)
-            loss = 0.2 * out.losses(slice(0, BATCH))[0] + out.losses(slice(BATCH, None))[0] + 0.8 * out.balance_loss
+            loss, _ = dagger_loss(policy, env, batch, gen)
         loss.backward()
         torch.nn.utils.clip_grad_norm_(policy.parameters(), 2.0)
         optim.step()
