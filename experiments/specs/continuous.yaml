@@ -8,7 +8,7 @@ notes:
   - "SAME is the Table 4 checkpoint evaluated zero-shot in the continuous environment through a waypoint predictor (gray in the paper, italic here); its numbers are read from the `main` table's SAME runs."
   - "What differs from the paper's setting: the houses are samenav's procedural ones rebuilt in continuous space (walls, doors, stair pads), not MP3D meshes in Habitat; the agent sees the stored panorama of the nearest viewpoint in sight, not images rendered at its position; candidates come from the ray-cast waypoint predictor (the learned one scored lower R2R-CE SR in docs/continuous.md), not Hong et al.'s RGB-D predictor."
   - "ObjectNav-CE follows Habitat's ObjectNav rule: STOP within 0.1 m of a view point of a goal instance (view points: free points within 1 m of an instance that see it), at most 500 low-level actions, SPL on free-space geodesics; its episodes are generated for the procedural houses (docs/continuous.md)."
-  - "The cells fill when the main table's SAME runs are rerun: runs recorded before objnav_ce existed hold no val_unseen/objnav_ce/* keys."
+  - "Runs recorded before objnav_ce existed hold no val_unseen/objnav_ce/* keys: their ObjectNav cells read n/a."
   - "The other rows are published numbers, never run."
 groups:
   - label: "R2R-CE (Val unseen)"
