@@ -90,7 +90,7 @@ def test_key_value_arguments_have_one_parser() -> None:
 @pytest.mark.parametrize(("override", "message"), [
     ("trainer.max_steps=abc", "trainer.max_steps='abc': expected int"),
     ("trainer.max_steps=3.5", "trainer.max_steps=3.5: expected int"),  # Lightning itself would take it
-    ("trainer.log_every_n_steps=often", "trainer.log_every_n_steps='often': expected Optional[int]"),
+    ("trainer.log_every_n_steps=often", "trainer.log_every_n_steps='often': expected int | None"),
 ])  # fmt: skip
 def test_a_trainer_value_of_the_wrong_type_names_its_key(override: str, message: str) -> None:
     from samenav.errors import ConfigError
@@ -105,7 +105,34 @@ def test_a_trainer_value_of_the_wrong_type_names_its_key(override: str, message:
 @pytest.mark.parametrize("trainer", ["cpu", "cpu_ddp", "ddp", "default", "gpu"])
 @pytest.mark.parametrize("profile", ["smoke", "quick", "full"])
 def test_every_shipped_trainer_passes_the_type_check(trainer: str, profile: str) -> None:
-    from samenav.train.run import _mistyped
+    from samenav.train.typecheck import mistyped
 
     cfg = compose_config("train", [f"profile={profile}", f"trainer={trainer}"])
-    assert _mistyped(cfg.trainer, "trainer") is None
+    assert mistyped(cfg.trainer, "trainer") is None
+
+
+@pytest.mark.parametrize(("override", "message"), [
+    ("optim.lr=abc", "optim.lr='abc': expected float | Tensor"),
+    ("optim.weight_decay=none", "optim.weight_decay='none': expected float"),
+    ("lr_schedule.warmup_steps=ten", "lr_schedule.warmup_steps='ten': expected int | None"),
+])  # fmt: skip
+def test_an_optimizer_or_schedule_value_of_the_wrong_type_names_its_key(override: str, message: str) -> None:
+    from samenav.train.run import instantiate_checked
+    from samenav.train.schedule import check_optimization
+
+    cfg = compose_config("train", ["profile=smoke", override])
+    trainer = instantiate_checked(cfg.trainer, "trainer", check_types=True, logger=False,
+                                  enable_checkpointing=False)  # fmt: skip
+    with pytest.raises(ValueError) as caught:
+        check_optimization(cfg.optim, cfg.get("lr_schedule"), trainer)
+    assert str(caught.value) == message
+
+
+def test_a_data_value_of_the_wrong_type_names_its_key(tiny_world) -> None:
+    from samenav.errors import ConfigError
+    from samenav.train.run import build_datamodule
+
+    cfg = compose_config("train", ["profile=smoke", f"data.root={tiny_world}", "data.batch_size=abc"])
+    with pytest.raises(ConfigError) as caught:
+        build_datamodule(cfg)
+    assert str(caught.value) == "data.batch_size='abc': expected int"

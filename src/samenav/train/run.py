@@ -16,8 +16,6 @@ import signal
 import sys
 import threading
 import time
-import types
-import typing
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from pathlib import Path
@@ -48,6 +46,7 @@ from samenav.train.lock import RunLock, claim_run_logs, drop_run_logs, log_to_ru
 from samenav.train.module import NavLightningModule
 from samenav.train.results import RUN_KEY, atomic_write_json, mark_failed, provenance, read_metrics, write_metrics
 from samenav.train.schedule import check_optimization
+from samenav.train.typecheck import mistyped
 from samenav.world.source import ProceduralWorld
 
 log = logging.getLogger(__name__)
@@ -82,7 +81,7 @@ def instantiate_checked(node: Any, key: str, check_types: bool = False, **kwargs
     wrong type without complaint (Lightning's Trainer takes ``max_steps=3.5``)."""
     from hydra.errors import InstantiationException
 
-    if check_types and (wrong := _mistyped(node, key)):
+    if check_types and (wrong := mistyped(node, key)):
         raise ConfigError(wrong)
     try:
         return instantiate(node, **kwargs)
@@ -94,45 +93,9 @@ def instantiate_checked(node: Any, key: str, check_types: bool = False, **kwargs
             first = str(cause).splitlines()[0] if str(cause) else type(cause).__name__
             raise ConfigError(f"{key}: {first} -- it is optional: logger=tensorboard|many need "
                               f"pip install -e \".[tensorboard]\"") from None
-        if isinstance(cause, TypeError) and (wrong := _mistyped(node, key)):
+        if isinstance(cause, (TypeError, ValueError)) and (wrong := mistyped(node, key)):
             raise ConfigError(wrong) from None
         raise ConfigError(f"{key}: {cause if cause is not None else err}") from None
-
-
-def _admits(hint: Any, value: Any) -> bool:
-    """Whether a plain config value fits a constructor's type hint; hints it cannot judge (classes, containers)
-    admit everything, so only a clear mismatch (``max_steps=abc``) is named."""
-    origin = typing.get_origin(hint)
-    if origin is typing.Union or origin is types.UnionType:
-        return any(_admits(h, value) for h in typing.get_args(hint))
-    if origin is typing.Literal:
-        return value in typing.get_args(hint)
-    if hint is type(None):
-        return value is None
-    if hint in (int, float):  # YAML's 1 is an int where a float is asked; a bool is no number
-        return isinstance(value, (int, float) if hint is float else int) and not isinstance(value, bool)
-    if hint in (bool, str):
-        return isinstance(value, hint)
-    return True
-
-
-def _mistyped(node: Any, key: str) -> str | None:
-    """The first scalar of ``node`` whose value its ``_target_``'s signature rules out, as ``key.name=value:
-    expected hint``."""
-    from hydra.utils import get_object
-
-    try:
-        target = get_object(node._target_)
-        hints = typing.get_type_hints(target.__init__ if isinstance(target, type) else target)
-    except Exception:  # no hints to judge by: the caller reports the constructor's own error
-        return None
-    for name, value in OmegaConf.to_container(node, resolve=True).items():
-        if name in hints and (value is None or isinstance(value, (bool, int, float, str))) \
-                and not _admits(hints[name], value):  # fmt: skip
-            hint = hints[name]
-            return f"{key}.{name}={value!r}: expected {hint.__name__ if isinstance(hint, type) else hint}".replace(
-                "typing.", "")
-    return None
 
 
 def build_datamodule(cfg: DictConfig) -> NavDataModule:

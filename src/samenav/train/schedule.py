@@ -16,6 +16,8 @@ from typing import Any
 
 from lightning.pytorch.callbacks import Timer
 
+from samenav.train.typecheck import mistyped
+
 SCHEDULES = ("constant", "linear", "cosine")
 CLOCKS = ("steps", "time")
 
@@ -122,12 +124,11 @@ def check_optimization(optim: Any, lr_schedule: Any, trainer: Any) -> None:
                 built([torch.nn.Parameter(torch.zeros(1))])
             else:
                 built(max_steps=trainer.max_steps, timer=timer_of(trainer))
-        except InstantiationException as err:
-            raise ValueError(f"{key}: {err.__cause__ if err.__cause__ is not None else err}") from None
-        except TypeError as err:  # a key the target does not take
-            raise ValueError(f"{key}: {err}") from None
-        except ValueError as err:
-            raise ValueError(str(err) if str(err).startswith(key) else f"{key}: {err}") from None
+        except (InstantiationException, TypeError, ValueError) as err:
+            if wrong := mistyped(node, key):  # a value of the wrong type: name its key
+                raise ValueError(wrong) from None
+            cause = err.__cause__ if isinstance(err, InstantiationException) and err.__cause__ is not None else err
+            raise ValueError(str(cause) if str(cause).startswith(key) else f"{key}: {cause}") from None
 
 
 def timer_of(trainer: Any) -> Timer | None:
