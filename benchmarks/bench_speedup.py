@@ -64,7 +64,7 @@ def duet_worker(iterations: int, moe: dict[str, str] | None) -> dict[str, Any]:
 
     def step() -> float:
         policy.zero_grad(set_to_none=True)
-        loss, _ = reference_step(policy, env, episodes)
+        loss = reference_step(policy, env, episodes)
         loss.backward()
         return float(loss.detach())
 

@@ -118,11 +118,14 @@ def build(config: str, overrides: dict[str, Any], img_dim: int, moe: dict[str, A
     return policy.train()
 
 
-def reference_step(policy: torch.nn.Module, env: Any, episodes: list) -> tuple[torch.Tensor, int]:
+def reference_step(policy: torch.nn.Module, env: Any, episodes: list) -> torch.Tensor:
+    """The step's loss (navigation + balance); raises unless the walk took its ``STEPS`` navigation steps."""
     from samenav.agent.rollout import rollout
 
     out = rollout(policy, env, episodes, mode="teacher", teacher="spl", max_steps=STEPS)
-    return out.nav_loss + out.balance_loss, out.num_steps
+    if out.num_steps != STEPS:
+        raise RuntimeError(f"the reference step took {out.num_steps} navigation steps, expected {STEPS}")
+    return out.nav_loss + out.balance_loss
 
 
 def count_flops(fn: Callable[[], torch.Tensor]) -> float:
@@ -131,6 +134,21 @@ def count_flops(fn: Callable[[], torch.Tensor]) -> float:
     with FlopCounterMode(display=False) as counter:
         fn().backward()
     return float(counter.get_total_flops())
+
+
+def step_flops(policy: torch.nn.Module, step: Callable[[], torch.Tensor]) -> dict[str, float]:
+    """GFLOP of ``step`` (forward and backward) as we run it, and as DUET's own step: ``readout`` off computes every
+    token's output in the last cross-modal layers, as DUET does, where we compute only the rows the heads read."""
+    policy.zero_grad(set_to_none=True)
+    flops = count_flops(step)
+    policy.zero_grad(set_to_none=True)
+    policy.readout = False
+    try:
+        duet_flops = count_flops(step)
+    finally:
+        policy.readout = True
+        policy.zero_grad(set_to_none=True)
+    return {"gflop": round(flops / 1e9, 2), "duet_gflop": round(duet_flops / 1e9, 2)}
 
 
 def timed(fn: Callable[[Timers], float], repeats: int) -> tuple[float, dict[str, float]]:
@@ -162,32 +180,23 @@ def measure_step(name: str, moe: dict[str, Any] | None, repeats: int) -> dict[st
         policy.zero_grad(set_to_none=True)
         with instrumented(timers, policy, env):
             start = time.perf_counter()
-            loss, steps = reference_step(policy, env, episodes)
+            loss = reference_step(policy, env, episodes)
             t0 = time.perf_counter()
             loss.backward()
             timers.total["model.backward"] += time.perf_counter() - t0
-            elapsed = time.perf_counter() - start
-        if steps != STEPS:
-            raise RuntimeError(f"the reference step took {steps} navigation steps, expected {STEPS}")
-        return elapsed
+            return time.perf_counter() - start
 
     seconds, parts = timed(run, repeats)
-    policy.zero_grad(set_to_none=True)
-    flops = count_flops(lambda: reference_step(policy, env, episodes)[0])
-    policy.zero_grad(set_to_none=True)
-    policy.readout = False  # every token's output in the last cross-modal layers: the FLOPs of DUET's own step
-    duet_flops = count_flops(lambda: reference_step(policy, env, episodes)[0])
-    policy.readout = True
-    return {"config": config, "overrides": overrides, "moe": moe, "seconds": round(seconds, 4),
-            "gflop": round(flops / 1e9, 2), "duet_gflop": round(duet_flops / 1e9, 2),
-            "achieved_gflops": round(flops / seconds / 1e9, 1), **shares(seconds, parts)}  # fmt: skip
+    flops = step_flops(policy, lambda: reference_step(policy, env, episodes))
+    return {"config": config, "overrides": overrides, "moe": moe, "seconds": round(seconds, 4), **flops,
+            "achieved_gflops": round(flops["gflop"] / seconds, 1), **shares(seconds, parts)}  # fmt: skip
 
 
 def with_bounds(row: dict[str, Any], gflops: float) -> dict[str, Any]:
     """The FLOP bounds of a step row at ``gflops`` fp32 matmul throughput (ours and DUET's step)."""
     bound, duet_bound = row["gflop"] / gflops, row["duet_gflop"] / gflops
-    return {**row, "matmul_gflops": gflops, "flop_bound_s": round(bound, 4),
-            "ratio_to_bound": round(row["seconds"] / bound, 3), "duet_flop_bound_s": round(duet_bound, 4),
+    return {**row, "matmul_gflops": gflops, "flop_bound_s": round(bound, 6),
+            "ratio_to_bound": round(row["seconds"] / bound, 3), "duet_flop_bound_s": round(duet_bound, 6),
             "ratio_to_duet_bound": round(row["seconds"] / duet_bound, 3)}  # fmt: skip
 
 

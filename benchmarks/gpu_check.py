@@ -44,9 +44,10 @@ from bench_train import (  # noqa: E402  (the reference step and its models live
     STEP_MODELS,
     VIEW_DIM,
     build,
-    count_flops,
     reference_setup,
     reference_step,
+    step_flops,
+    with_bounds,
 )
 
 RESULTS = HERE / "results" / "gpu.json"
@@ -90,24 +91,14 @@ def measure_step(name: str, device: torch.device, precision: str, repeats: int) 
 
     def step() -> torch.Tensor:
         with autocast(device, precision):
-            loss, steps = reference_step(policy, env, episodes)
-        if steps != 7:
-            raise RuntimeError(f"the reference step took {steps} navigation steps, expected 7")
-        return loss
+            return reference_step(policy, env, episodes)
 
     def run() -> None:
         policy.zero_grad(set_to_none=True)
         step().backward()
 
     seconds = best_time(run, device, repeats)
-    policy.zero_grad(set_to_none=True)
-    flops = count_flops(step)
-    policy.zero_grad(set_to_none=True)
-    policy.readout = False  # every token's output in the last cross-modal layers: DUET's own step
-    duet_flops = count_flops(step)
-    policy.readout = True
-    return {"config": config, "precision": precision, "seconds": round(seconds, 4), "gflop": round(flops / 1e9, 2),
-            "duet_gflop": round(duet_flops / 1e9, 2)}  # fmt: skip
+    return {"config": config, "precision": precision, "seconds": round(seconds, 4), **step_flops(policy, step)}
 
 
 def measure_iteration(size: str, world: Path, device: torch.device, precision: str, repeats: int) -> dict[str, Any]:
@@ -163,13 +154,10 @@ def checks(out_dir: Path) -> dict[str, Any]:
     }
 
 
-def with_bounds(results: dict[str, Any]) -> None:
+def with_precision_bounds(results: dict[str, Any]) -> None:
     """Each step's FLOP bound at the matmul rate of its precision (fp32 rows: fp32 rate; bf16 rows: bf16 rate)."""
-    for row in results["step"].values():
-        rate = results["matmul_gflops"][row["precision"]]
-        bound, duet_bound = row["gflop"] / rate, row["duet_gflop"] / rate
-        row.update(flop_bound_s=round(bound, 5), ratio_to_bound=round(row["seconds"] / bound, 3),
-                   ratio_to_duet_bound=round(row["seconds"] / duet_bound, 3))  # fmt: skip
+    for key, row in results["step"].items():
+        results["step"][key] = with_bounds(row, results["matmul_gflops"][row["precision"]])
 
 
 def main(argv: list[str] | None = None) -> dict[str, Any]:
@@ -217,7 +205,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
                 print(f"iteration {size}/{precision}: {r['iterations_per_s']} it/s", flush=True)
         if not args.skip_checks:
             results["checks"] = checks(Path(tmp))
-    with_bounds(results)
+    with_precision_bounds(results)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(results, indent=1) + "\n")
     print(f"wrote {args.out}", flush=True)

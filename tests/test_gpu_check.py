@@ -42,7 +42,7 @@ def test_each_step_is_bounded_by_the_matmul_rate_of_its_own_precision(gpu_check)
     results = {"matmul_gflops": {"fp32": 100.0, "bf16": 400.0},
                "step": {"paper/fp32": {"precision": "fp32", "seconds": 2.0, "gflop": 100.0, "duet_gflop": 125.0},
                         "paper/bf16": {"precision": "bf16", "seconds": 0.5, "gflop": 100.0, "duet_gflop": 125.0}}}
-    gpu_check.with_bounds(results)
+    gpu_check.with_precision_bounds(results)
     fp32, bf16 = results["step"]["paper/fp32"], results["step"]["paper/bf16"]
     assert fp32["flop_bound_s"] == 1.0 and fp32["ratio_to_bound"] == 2.0 and fp32["ratio_to_duet_bound"] == 1.6
     assert bf16["flop_bound_s"] == 0.25 and bf16["ratio_to_bound"] == 2.0

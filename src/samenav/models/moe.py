@@ -196,19 +196,12 @@ def balance_loss(info: RoutingInfo) -> Tensor:
     top_k = info.topk_idx.shape[-1]
     probs = info.probs.reshape(-1, num_experts).float()
     idx = info.topk_idx.reshape(-1, top_k)
-    if info.mask is not None and static_dispatch(probs):  # masked sums instead of selecting rows: no host read
-        keep = info.mask.reshape(-1, 1).to(probs.dtype)
-        rows = keep.sum().clamp_min(1.0)  # no real row: F = D = 0, the loss 0 as below
-        chosen = torch.zeros_like(probs).scatter_(1, idx, 1.0) * keep
-        return num_experts * ((chosen.sum(dim=0) / (rows * top_k)) * ((probs * keep).sum(dim=0) / rows)).sum()
-    if info.mask is not None:
-        keep = info.mask.reshape(-1)
-        probs, idx = probs[keep], idx[keep]
-    if probs.shape[0] == 0:
-        return info.probs.sum() * 0.0
-    chosen = torch.zeros_like(probs).scatter_(1, idx, 1.0)
-    fraction = chosen.mean(dim=0) / top_k  # F_i
-    mean_prob = probs.mean(dim=0)  # D_i
+    # masked sums rather than selecting the kept rows: the same numbers, and no host read of how many there are
+    keep = probs.new_ones(probs.shape[0], 1) if info.mask is None else info.mask.reshape(-1, 1).to(probs.dtype)
+    rows = keep.sum().clamp_min(1.0)  # no real row: F = D = 0, so the loss is 0
+    chosen = torch.zeros_like(probs).scatter_(1, idx, 1.0) * keep
+    fraction = chosen.sum(dim=0) / (rows * top_k)  # F_i
+    mean_prob = (probs * keep).sum(dim=0) / rows  # D_i
     return num_experts * (fraction * mean_prob).sum()
 
 
