@@ -196,12 +196,14 @@ def balance_loss(info: RoutingInfo) -> Tensor:
     top_k = info.topk_idx.shape[-1]
     probs = info.probs.reshape(-1, num_experts).float()
     idx = info.topk_idx.reshape(-1, top_k)
-    # masked sums rather than selecting the kept rows: the same numbers, and no host read of how many there are
-    keep = probs.new_ones(probs.shape[0], 1) if info.mask is None else info.mask.reshape(-1, 1).to(probs.dtype)
-    rows = keep.sum().clamp_min(1.0)  # no real row: F = D = 0, so the loss is 0
-    chosen = torch.zeros_like(probs).scatter_(1, idx, 1.0) * keep
+    chosen = torch.zeros_like(probs).scatter_(1, idx, 1.0)
+    rows: Tensor | int = max(probs.shape[0], 1)  # no row at all: F = D = 0, so the loss is 0
+    if info.mask is not None:  # masked sums rather than selecting the kept rows: no host read of how many there are
+        keep = info.mask.reshape(-1, 1).to(probs.dtype)
+        chosen, probs = chosen * keep, probs * keep
+        rows = keep.sum().clamp_min(1.0)
     fraction = chosen.sum(dim=0) / (rows * top_k)  # F_i
-    mean_prob = (probs * keep).sum(dim=0) / rows  # D_i
+    mean_prob = probs.sum(dim=0) / rows  # D_i
     return num_experts * (fraction * mean_prob).sum()
 
 
