@@ -1,10 +1,10 @@
 """Where pretraining's head start goes: the selection validation over fine-tuning, rows side by side.
 
 Reads each run's `train_curve.csv` (the Lightning CSV log the table sweep copies here) and, per validation step, the
-val_unseen SR of every task (48 episodes per task and step in `quick`). The interval of a gap between two rows is a
-two-level bootstrap: seeds drawn with replacement within each row, then each drawn seed's 48 episodes redrawn from
-its own success rate (the logs keep rates, not episodes, so this is unpaired and so wider than the paired
-per-episode intervals of `python -m samenav.tables.compare`).
+val_unseen SR of every task (`data.val_max_episodes` episodes per task and step, read from each run's `config.json`:
+48 in `quick`). The interval of a gap between two rows is a two-level bootstrap: seeds drawn with replacement within
+each row, then each drawn seed's episodes redrawn from its own success rate (the logs keep rates, not episodes, so
+this is unpaired and so wider than the paired per-episode intervals of `python -m samenav.tables.compare`).
 
     python experiments/acceptance/2026-12-17-pretrained-vs-scratch/curves.py same same_wo_pretrain [more rows ...]
 
@@ -14,6 +14,7 @@ writes `curves.png` and `curves.md` beside this file: every row compared with ea
 from __future__ import annotations
 
 import argparse
+import json
 from pathlib import Path
 
 import matplotlib.pyplot as plt
@@ -24,7 +25,6 @@ from samenav.report.curves import read_csv_log
 HERE = Path(__file__).parent
 TASKS = {"r2r": "R2R", "reverie": "REVERIE", "objnav": "ObjectNav"}
 SPLIT = "val_unseen"
-EPISODES = 48  # `quick`'s val_max_episodes: episodes per task in each selection validation
 N_BOOT = 20_000
 
 
@@ -47,21 +47,31 @@ def row_curves(row: str) -> dict[str, dict[int, list[float]]]:
     return curves
 
 
-def boot_means(srs: list[float], rng: np.random.Generator) -> np.ndarray:
+def selection_episodes(rows: list[str]) -> int:
+    """Episodes per task of each selection validation (``data.val_max_episodes``), one number for every run."""
+    counts = {json.loads(path.read_text())["data"]["val_max_episodes"]: path
+              for row in rows for path in sorted((HERE / row).glob("seed*/config.json"))}  # fmt: skip
+    if len(counts) != 1 or None in counts:
+        raise SystemExit(f"data.val_max_episodes must be one number in every run, got {sorted(map(str, counts))} "
+                         f"(e.g. {', '.join(str(p) for p in counts.values())})")  # fmt: skip
+    return next(iter(counts))
+
+
+def boot_means(srs: list[float], episodes: int, rng: np.random.Generator) -> np.ndarray:
     """Bootstrap replicates of a row's mean SR: seeds resampled, then each seed's episodes from its rate."""
     p = np.asarray(srs) / 100.0
     picks = rng.integers(0, len(p), size=(N_BOOT, len(p)))
-    return 100.0 * rng.binomial(EPISODES, p[picks]).mean(axis=1) / EPISODES
+    return 100.0 * rng.binomial(episodes, p[picks]).mean(axis=1) / episodes
 
 
-def gap(a: list[float], b: list[float], rng: np.random.Generator) -> tuple[float, float, float]:
-    reps = boot_means(a, rng) - boot_means(b, rng)
+def gap(a: list[float], b: list[float], episodes: int, rng: np.random.Generator) -> tuple[float, float, float]:
+    reps = boot_means(a, episodes, rng) - boot_means(b, episodes, rng)
     lo, hi = np.percentile(reps, [2.5, 97.5])
     return float(np.mean(a) - np.mean(b)), float(lo), float(hi)
 
 
 def comparison(curves: dict[str, dict[str, dict[int, list[float]]]], ref: str, other: str, steps: list[int],
-               rng: np.random.Generator) -> list[str]:
+               episodes: int, rng: np.random.Generator) -> list[str]:
     """The markdown table of ``ref`` against ``other``: per step and task, both means and the gap's interval."""
     n_ref, n_other = (len(curves[r]["r2r"][steps[0]]) for r in (ref, other))
     lines = [f"### `{ref}` ({n_ref} seeds) against `{other}` ({n_other} seeds)", "",
@@ -71,7 +81,7 @@ def comparison(curves: dict[str, dict[str, dict[int, list[float]]]], ref: str, o
         cells = []
         for task in TASKS:
             a, b = curves[ref][task][step], curves[other][task][step]
-            g, lo, hi = gap(a, b, rng)
+            g, lo, hi = gap(a, b, episodes, rng)
             mark = "**" if lo > 0 or hi < 0 else ""
             cells.append(f"{np.mean(a):.1f} / {np.mean(b):.1f}, {mark}{g:+.1f} [{lo:+.1f}, {hi:+.1f}]{mark}")
         lines.append(f"| {step + 1} | " + " | ".join(cells) + " |")
@@ -84,14 +94,15 @@ def main() -> None:
     parser.add_argument("rows", nargs="+", help="row folders beside this script")
     rows = parser.parse_args().rows
     curves = {row: row_curves(row) for row in rows}
+    episodes = selection_episodes(rows)
     rng = np.random.default_rng(0)
     steps = sorted(set.intersection(*(set(curves[r][t]) for r in rows for t in TASKS)))
 
-    lines = [f"Selection validation ({SPLIT}, {EPISODES} episodes per task and step), SR mean over seeds; "
+    lines = [f"Selection validation ({SPLIT}, {episodes} episodes per task and step), SR mean over seeds; "
              "gap = the first row minus the second, 95 % interval (seeds and episodes, unpaired).", ""]
     for i, ref in enumerate(rows):
         for other in rows[i + 1:]:
-            lines += comparison(curves, ref, other, steps, rng)
+            lines += comparison(curves, ref, other, steps, episodes, rng)
     (HERE / "curves.md").write_text("\n".join(lines))
 
     fig, axes = plt.subplots(1, len(TASKS), figsize=(4.2 * len(TASKS), 3.3), layout="constrained")
